@@ -95,6 +95,25 @@ def cmd_eval(args) -> int:
     return EXIT_OK
 
 
+def cmd_compare(args) -> int:
+    from .compare import compare
+    from .derive import derive
+    from .model import load
+
+    result = compare(derive(load(args.path)), args.matrix)
+    print(result.text())
+    return EXIT_OK if result.equal else EXIT_FAIL
+
+
+def cmd_metrics(args) -> int:
+    from .derive import derive
+    from .metrics_report import metrics_command
+    from .model import load
+
+    document = load(args.path)
+    return metrics_command(document, derive(document), args)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
@@ -110,6 +129,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="e.g. --set index=30deg")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("compare", help="check a matrix typed in by hand against the derived one")
+    p.add_argument("path", type=Path, help="fixture or station file")
+    p.add_argument("--matrix", type=Path, required=True, help="YAML with 'matrix:' and 'rows:'")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("metrics", help="trace, infinity-norm and rotation angle of the correction; sweeps")
+    p.add_argument("path", type=Path, help="fixture or station file")
+    p.add_argument("--sweep", action="append", metavar="NAME=FROM:TO",
+                   help="sweep a deviation, e.g. --sweep alpha2=-1deg:1deg (repeatable)")
+    p.add_argument("--steps", type=int, default=201, help="points per sweep (default 201)")
+    p.add_argument("--plot", type=Path, help="write the curves (the paper's Fig. 6) to this PNG")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_metrics)
     return parser
 
 
