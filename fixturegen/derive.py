@@ -22,7 +22,7 @@ import sympy as sp
 
 from .chain import Rotation, SimpleChain, inverse_chain, rate_axes, simplify_chain
 from .earth import OMEGA_IE
-from .model import Fixture, Station
+from .model import Fixture, Station, Turntable
 from .symbols import AZIMUTH, G, INDEX, LAT, TILT
 
 #: Earth rate as an exact rational (rad/s), so that closed forms stay exact.
@@ -152,6 +152,25 @@ def derive_station(station: Station) -> StationDerivation:
     return derivation
 
 
+@dataclass
+class TurntableDerivation:
+    """A turntable file alone: its DCM C_N^T over tilt and A."""
+
+    turntable: Turntable
+    simple: dict[str, SimpleChain] = field(default_factory=dict)
+
+    @cached_property
+    def C_N_T(self) -> sp.Matrix:
+        return self.simple["C_N_T"].matrix()
+
+    def matrices(self) -> dict[str, sp.Matrix]:
+        return _with_transposes({"C_N_T": self.C_N_T})
+
+
 def derive(document):
-    """Derive a fixture or a station file's matrices."""
-    return derive_station(document) if document.kind == "station" else derive_fixture(document)
+    """Derive a turntable, fixture or station file's matrices."""
+    if document.kind == "station":
+        return derive_station(document)
+    if document.kind == "fixture":
+        return derive_fixture(document)
+    return TurntableDerivation(document, {"C_N_T": simplify_chain(document.chain)})

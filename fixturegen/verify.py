@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Callable, Sequence
 
 import mpmath
 import sympy as sp
 
 from .chain import Rotation, SimpleChain, elementary, simplify_chain
-from .derive import FixtureDerivation, StationDerivation
+from .derive import FixtureDerivation, StationDerivation, TurntableDerivation
 from .model import Invariant
 from .symbols import AZIMUTH, G, INDEX, LAT, TILT
 
@@ -52,15 +53,18 @@ class PropertyResult:
 
 # --- numeric helpers (mpmath scalars, plain lists: fast and independent of sympy matrices) -------
 
-def _mat_mul(a, b):
-    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+_OTHER_ROWS = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
 
 
-def _mp_elementary(axis: str, angle) -> list:
+def _rotate_rows(axis: str, angle, m: list) -> list:
+    """R_axis(angle) * m, touching only the two rows the rotation mixes (a plain product wastes
+    most of its time multiplying by 0 and 1 at 50 digits)."""
     c, s = mpmath.cos(angle), mpmath.sin(angle)
-    return {"x": [[1, 0, 0], [0, c, s], [0, -s, c]],
-            "y": [[c, 0, -s], [0, 1, 0], [s, 0, c]],
-            "z": [[c, s, 0], [-s, c, 0], [0, 0, 1]]}[axis]
+    i, j = _OTHER_ROWS[axis]
+    out = list(m)
+    out[i] = [c * a + s * b for a, b in zip(m[i], m[j])]
+    out[j] = [c * b - s * a for a, b in zip(m[i], m[j])]
+    return out
 
 
 class _Evaluator:
@@ -73,7 +77,7 @@ class _Evaluator:
     def compile(self, expr) -> Callable:
         key = id(expr)
         if key not in self._cache:
-            self._cache[key] = (sp.lambdify(self.symbols, expr, modules="mpmath"), expr)
+            self._cache[key] = (sp.lambdify(self.symbols, expr, modules="mpmath", cse=True), expr)
         return self._cache[key][0]
 
     def matrix(self, matrix: sp.Matrix, point: Sequence) -> list:
@@ -84,8 +88,7 @@ class _Evaluator:
     def chain(self, chain: Sequence[Rotation], point: Sequence) -> list:
         result = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
         for rotation in chain:
-            angle = self.compile(rotation.angle)(*point)
-            result = _mat_mul(_mp_elementary(rotation.axis, angle), result)
+            result = _rotate_rows(rotation.axis, self.compile(rotation.angle)(*point), result)
         return result
 
 
@@ -118,11 +121,19 @@ def random_points(symbols: Sequence[sp.Symbol], ranges: dict, count: int, seed: 
 
 # --- the properties -----------------------------------------------------------------------------
 
+@lru_cache(maxsize=None)
+def _elementary_is_proper(axis: str) -> bool:
+    """Exact, for any angle q: det R = 1 and R R^T = I, reducing sin(q)^2 to 1 - cos(q)^2."""
+    q = sp.Symbol("q", real=True)
+    r = elementary(axis, q)
+    reduce = lambda e: sp.expand(sp.expand(e).subs(sp.sin(q) ** 2, 1 - sp.cos(q) ** 2))  # noqa: E731
+    return reduce(r.det()) == 1 and (r * r.T).applyfunc(reduce) == sp.eye(3)
+
+
 def _factors_proper(simple: SimpleChain) -> tuple[bool, str]:
     """Exact: every elementary factor, and the permutation, is a proper rotation."""
     for rotation in simple.rotations:
-        r = elementary(rotation.axis, sp.Dummy("q"))
-        if sp.trigsimp(r.det()) != 1 or (r * r.T).applyfunc(sp.trigsimp) != sp.eye(3):
+        if not _elementary_is_proper(rotation.axis):
             return False, f"factor {rotation} is not a rotation"
     p = sp.Matrix(simple.permutation)
     if p.det() != 1 or p * p.T != sp.eye(3):
@@ -255,6 +266,8 @@ def verify(derivation, points: int = DEFAULT_POINTS) -> Report:
     with mpmath.workdps(DIGITS):
         if isinstance(derivation, StationDerivation):
             return _verify_station(derivation, points)
+        if isinstance(derivation, TurntableDerivation):
+            return _verify_turntable(derivation, points)
         return _verify_fixture(derivation, points)
 
 
@@ -292,3 +305,10 @@ def _verify_fixture(fd: FixtureDerivation, count: int, station: StationDerivatio
 
 def _verify_station(sd: StationDerivation, count: int) -> Report:
     return _verify_fixture(sd.fixture, count, station=sd)
+
+
+def _verify_turntable(td: TurntableDerivation, count: int) -> Report:
+    symbols = [TILT, AZIMUTH]
+    points = random_points(symbols, {}, count)
+    named = {"C_N_T": (td.simple["C_N_T"], td.turntable.chain)}
+    return Report(str(td.turntable.path), _check_matrices(named, _Evaluator(symbols), points))
