@@ -19,23 +19,22 @@ from __future__ import annotations
 
 import numpy as np
 
+from .chain import elementary_numeric
+
 
 def rot_x(angle: float) -> np.ndarray:
     """Passive rotation by ``angle`` (rad) about x."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+    return elementary_numeric("x", angle)
 
 
 def rot_y(angle: float) -> np.ndarray:
     """Passive rotation by ``angle`` (rad) about y."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    return elementary_numeric("y", angle)
 
 
 def rot_z(angle: float) -> np.ndarray:
     """Passive rotation by ``angle`` (rad) about z."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return elementary_numeric("z", angle)
 
 
 def dcm_from_euler(roll: float, pitch: float, heading: float) -> np.ndarray:

@@ -66,8 +66,8 @@ def elementary_numeric(axis: str, angle, backend: str = "numpy"):
     if backend == "mpmath":
         c, s = mpmath.cos(angle), mpmath.sin(angle)
         return _elementary(axis, c, s, mpmath.matrix)
-    c, s = np.cos(angle), np.sin(angle)
-    return _elementary(axis, c, s, np.array)
+    c, s = float(np.cos(angle)), float(np.sin(angle))
+    return _elementary(axis, c, s, lambda rows: np.array(rows, dtype=float))
 
 
 def _elementary(axis, c, s, make):
