@@ -183,7 +183,7 @@ class _Node:
         return self.data.get(key, default)
 
 
-def _read_yaml(path: Path, referenced_from: Location | None) -> CommentedMap:
+def _read_yaml(path: Path, referenced_from: Location | None, kinds: tuple[str, ...] = KINDS) -> CommentedMap:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -203,7 +203,7 @@ def _read_yaml(path: Path, referenced_from: Location | None) -> CommentedMap:
                            "fix the YAML syntax (indentation, quotes, brackets, one value per key)") from None
     if not isinstance(data, CommentedMap):
         raise FixtureError(Location(path, 1, 1), "the file is not a YAML mapping",
-                           f"start with 'kind: {'|'.join(KINDS)}' and 'name: ...'")
+                           f"start with 'kind: {'|'.join(kinds)}' and 'name: ...'")
     return data
 
 
