@@ -95,6 +95,18 @@ def cmd_eval(args) -> int:
     return EXIT_OK
 
 
+def cmd_simulate(args) -> int:
+    import time
+
+    from .plan import load_plan
+    from .simulate import load_truth, run
+
+    started = time.perf_counter()
+    paths = run(load_plan(args.plan), load_truth(args.truth), args.seed, args.out, csv=args.csv)
+    print(f"simulated in {time.perf_counter() - started:.2f} s: " + ", ".join(map(str, paths)))
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
@@ -110,6 +122,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="e.g. --set index=30deg")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("simulate", help="simulate an INS recording of a test plan from a truth file")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--truth", type=Path, required=True, help="truth.yaml: the true error model and deviations")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0); the same seed, the same files")
+    p.add_argument("--csv", action="store_true", help="also write recording.csv")
+    p.set_defaults(func=cmd_simulate)
     return parser
 
 
