@@ -197,9 +197,12 @@ def _read_csv(path: Path) -> _Table:
         row = int(bad_lines[0])
         raise FixtureError(table.location(row), f"row has {per_line[row]} fields, the header has {width}",
                            f"give every row the header's columns: {', '.join(names)}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a short parse is detected by the count below
-        values = np.fromstring(body.replace(b"\n", b","), dtype=float, sep=",")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a short parse is detected by the count below
+            values = np.fromstring(body.replace(b"\n", b","), dtype=float, sep=",")
+    except ValueError:  # numpy >= 2.3 raises where older versions warned and stopped early
+        values = np.empty(0)
     if values.size != rows * width:
         _locate_bad_field(table, values.size // width if values.size else 0)
     matrix = values.reshape(rows, width)
@@ -289,18 +292,18 @@ def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, 
     for name, values in (("time_s", time), ("test_id", raw_ids)):
         row = _first(~np.isfinite(values))
         if row is not None:
-            raise FixtureError(table.location(row, name), f"{name} is {values[row]}",
+            raise FixtureError(table.location(row, name), f"{name} is {float(values[row])}",
                                "every sample needs a finite time and test id; a row cannot be placed without them")
     row = _first(raw_ids != np.round(raw_ids))
     if row is not None:
-        raise FixtureError(table.location(row, "test_id"), f"test id {raw_ids[row]!r} is not a whole number",
+        raise FixtureError(table.location(row, "test_id"), f"test id {float(raw_ids[row])!r} is not a whole number",
                            "give the plan's integer test id")
     test_id = raw_ids.astype(np.int64)
     step = np.diff(time)
     row = _first(step <= 0)
     if row is not None:
         raise FixtureError(table.location(row + 1, "time_s"),
-                           f"time {time[row + 1]!r} s does not increase (previous row: {time[row]!r} s)",
+                           f"time {float(time[row + 1])!r} s does not increase (previous row: {float(time[row])!r} s)",
                            "time stamps must increase strictly; sort the rows or fix the clock")
     starts = np.concatenate(([0], np.flatnonzero(np.diff(test_id) != 0) + 1))
     block_ids = test_id[starts]
@@ -356,7 +359,7 @@ def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarra
                 row = _first(finite & (np.abs(rate) >= limit))
                 if row is not None:
                     raise FixtureError(table.location(row, name),
-                                       f"{values[row]!r} is at the saturation limit {limit:g} (SI rate units)",
+                                       f"{float(values[row])!r} is at the saturation limit {limit:g} (SI rate units)",
                                        "the sensor was beyond its range here; re-run the test at a lower rate or "
                                        "leave the test out")
         if not flatline_samples or not finite.any():
@@ -372,7 +375,7 @@ def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarra
             in_test = values[test_id == test_id[start]]
             if np.unique(in_test[np.isfinite(in_test)]).size >= FLATLINE_MIN_LEVELS:
                 raise FixtureError(table.location(int(start), name),
-                                   f"{length} identical values {values[start]!r} at the column's extreme in test "
+                                   f"{length} identical values {float(values[start])!r} at the column's extreme in test "
                                    f"{test_id[start]}: the sensor is flat-lined at its rail (saturated)",
                                    "re-run the test inside the sensor's range; pass flatline_samples=0 to "
                                    "read_recording if the values are genuine")
