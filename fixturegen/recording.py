@@ -21,9 +21,9 @@ encoder values are excluded, counted and reported (`Recording.exclusions`), neve
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
@@ -156,8 +156,9 @@ class _Table:
         line = row + 2
         if column is None:
             return Location(self.path, line, 1, "")
-        start = 0 if row == 0 else int(self.newlines[row - 1]) + 1
-        end = int(self.newlines[row]) if row < len(self.newlines) else len(self.raw)
+        newlines = _newlines(self)
+        start = 0 if row == 0 else int(newlines[row - 1]) + 1
+        end = int(newlines[row]) if row < len(newlines) else len(self.raw)
         fields = self.raw[start:end].split(b",")
         k = self.names.index(column)
         offset = sum(len(f) + 1 for f in fields[:k])
@@ -181,33 +182,43 @@ def _read_csv(path: Path) -> _Table:
         offset += len(text) + 1
     body = body.rstrip(b"\n")
     width = len(names)
+    table = _Table(path, names, {}, None, body, header_columns)
     if not body:
-        return _Table(path, names, {name: np.empty(0) for name in names}, np.empty(0, dtype=np.int64), b"",
-                      header_columns)
-    buffer = np.frombuffer(body, dtype=np.uint8)
-    newlines = np.flatnonzero(buffer == ord("\n"))
+        table.newlines = np.empty(0, dtype=np.int64)
+        table.data = {name: np.empty(0) for name in names}
+        return table
+    try:
+        # numpy >= 1.23 parses CSV in C: as fast as any bytes trick measured here (docs/calibration-data.md).
+        matrix = np.loadtxt(io.BytesIO(body), delimiter=",", dtype=float, ndmin=2, comments=None,
+                            encoding="latin-1")
+        if matrix.shape[1] != width:
+            raise ValueError("column count")
+    except ValueError:
+        _locate_problem(table, width)
+        raise FixtureError(Location(path), "could not parse the CSV body as numbers", "check the file") from None
+    table.data = {name: matrix[:, k] for k, name in enumerate(names)}
+    return table
+
+
+def _newlines(table: _Table) -> np.ndarray:
+    if table.newlines is None:
+        table.newlines = np.flatnonzero(np.frombuffer(table.raw, dtype=np.uint8) == ord("\n"))
+    return table.newlines
+
+
+def _locate_problem(table: _Table, width: int) -> None:
+    """The parser refused the body: say which row has the wrong number of fields, or which field is
+    not a number (a slow pass, only on error)."""
+    buffer = np.frombuffer(table.raw, dtype=np.uint8)
+    newlines = _newlines(table)
     commas = np.flatnonzero(buffer == ord(","))
-    rows = len(newlines) + 1
-    # Fields per line, from where the commas fall between the newlines: a short or long line is an
-    # error at its own row, not a misaligned parse further down.
-    per_line = np.diff(np.searchsorted(commas, np.concatenate(([-1], newlines, [len(body)])))) + 1
+    per_line = np.diff(np.searchsorted(commas, np.concatenate(([-1], newlines, [len(table.raw)])))) + 1
     bad_lines = np.flatnonzero(per_line != width)
-    table = _Table(path, names, {}, newlines, body, header_columns)
     if len(bad_lines):
         row = int(bad_lines[0])
         raise FixtureError(table.location(row), f"row has {per_line[row]} fields, the header has {width}",
-                           f"give every row the header's columns: {', '.join(names)}")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # a short parse is detected by the count below
-            values = np.fromstring(body.replace(b"\n", b","), dtype=float, sep=",")
-    except ValueError:  # numpy >= 2.3 raises where older versions warned and stopped early
-        values = np.empty(0)
-    if values.size != rows * width:
-        _locate_bad_field(table, values.size // width if values.size else 0)
-    matrix = values.reshape(rows, width)
-    table.data = {name: matrix[:, k] for k, name in enumerate(names)}
-    return table
+                           f"give every row the header's columns: {', '.join(table.names)}")
+    _locate_bad_field(table, 0)
 
 
 def _locate_bad_field(table: _Table, from_row: int) -> None:
