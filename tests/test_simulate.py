@@ -221,3 +221,14 @@ def test_truth_deviation_the_fixture_does_not_have(tmp_path):
         simulate(load_plan(PLANS / "standard_special45.yaml"), load_truth(path), seed=0)
     assert caught.value.location.line == 5
     assert caught.value.problem == "fixture 'special45' (mounting 'default') has no deviation 'alpha'"
+
+
+def test_segments_refuse_a_rate_test_shorter_than_its_turns(small_plan_path, noise_free_truth):
+    plan, truth = load_plan(small_plan_path), load_truth(noise_free_truth())
+    rec = simulate(plan, truth, seed=1)
+    keep = ~((rec.test_id == 3) & (rec.time > rec.first_time[3] + 3.5 - 1e-9))  # 3.5 s of a 4 s turn
+    for name in ("time", "test_id", "acc", "gyr", "tilt", "index"):
+        setattr(rec, name, getattr(rec, name)[keep])
+    with pytest.raises(FixtureError) as caught:
+        segments(plan, rec, true_reference_models(plan, truth))
+    assert caught.value.problem == "test 3 has 700 samples, its 1 whole turn(s) at 90 deg/s need 800"
