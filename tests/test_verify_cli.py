@@ -6,7 +6,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from conftest import FIXTURES, ROOT, STATIONS
+from conftest import FIXTURES, ROOT
 from fixturegen.units import ARCSEC, DEG
 
 
