@@ -201,9 +201,10 @@ def _coefficient_labels(model: CalibrationModel) -> list[tuple[str, str, int, in
 
 
 def _bin_design(functions: StationFunctions, bins: Bins, model: CalibrationModel, parameters: np.ndarray,
-                noise: NoiseDensities) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                noise: NoiseDensities):
     """Whitened H (rows: bins x 6 sensor axes, columns: coefficients) and G (columns: station
-    parameters), and the bin-mean references (B, 3) f and w at `parameters`."""
+    parameters), the bin-mean references (B, 3) f and w at `parameters`, and the bin-mean regressors
+    (triad -> (B, 7))."""
     shape = bins.node_tilt.shape
     f, w = functions.references(bins.node_tilt, bins.node_index, bins.node_tilt_rate, bins.node_index_rate,
                                 parameters)
@@ -228,7 +229,7 @@ def _bin_design(functions: StationFunctions, bins: Bins, model: CalibrationModel
                 if label_triad == triad and i == axis:
                     H[:, row, c] = mean_z[triad][:, j] * scale
             Gp[:, row, :] = mean_d[triad][:, axis, :] * scale[:, None]
-    return H.reshape(-1, len(labels)), Gp.reshape(-1, Gp.shape[-1]), mean_f, mean_w
+    return H.reshape(-1, len(labels)), Gp.reshape(-1, Gp.shape[-1]), mean_f, mean_w, mean_z
 
 
 @dataclass
@@ -263,22 +264,31 @@ class IdentifiabilityReport:
     bins: Bins = field(repr=False)
     noise: NoiseDensities = field(repr=False)
 
-    def predicted_bias(self, true_parameters: np.ndarray, used_parameters: np.ndarray,
-                       exact: bool = True) -> dict[str, np.ndarray]:
+    def predicted_bias(self, true_parameters: np.ndarray, used_parameters: np.ndarray, exact: bool = True,
+                       coefficients=None) -> dict[str, np.ndarray]:
         """Coefficient bias of a calibration whose references use `used_parameters` when the station's
         truth is `true_parameters`, per triad in the estimator's vector order.
 
-        exact=False: the first-order `X (p_true - p_used)`. exact=True: the weighted projection of the
-        exact reference difference onto the regressors (what noise-free data would give, up to terms of
-        order coefficient x deviation)."""
+        exact=False: the first-order `X (p_true - p_used)`. exact=True: the weighted projection onto the
+        regressors of what noise-free data would leave unexplained, `ref_true - ref_used + Theta (z_true -
+        z_used)`; the second term needs the sensor's coefficients (an ImuModel, e.g. a calibration of
+        either run) and is dropped without them (it is of order coefficient x deviation)."""
         if not exact:
             delta = self.absorption @ (np.asarray(true_parameters) - np.asarray(used_parameters))
         else:
-            H, _, f_used, w_used = _bin_design(self.functions, self.bins, self.model, used_parameters, self.noise)
-            _, _, f_true, w_true = _bin_design(self.functions, self.bins, self.model, true_parameters, self.noise)
+            from .calibrate import theta_of
+
+            H, _, f_used, w_used, z_used = _bin_design(self.functions, self.bins, self.model, used_parameters,
+                                                        self.noise)
+            _, _, f_true, w_true, z_true = _bin_design(self.functions, self.bins, self.model, true_parameters,
+                                                       self.noise)
+            unexplained = {"accelerometer": f_true - f_used, "gyroscope": w_true - w_used}
+            if coefficients is not None:
+                for triad in TRIADS:
+                    unexplained[triad] = unexplained[triad] + (z_true[triad] - z_used[triad]) @ theta_of(coefficients, triad).T
             scale = np.sqrt(self.bins.duration)[:, None] / np.concatenate(
                 [self.noise.accelerometer, self.noise.gyroscope])[None, :]
-            target = (np.hstack([f_true - f_used, w_true - w_used]) * scale).reshape(-1)
+            target = (np.hstack([unexplained["accelerometer"], unexplained["gyroscope"]]) * scale).reshape(-1)
             delta, *_ = np.linalg.lstsq(H, target, rcond=None)
         out, start = {}, 0
         for triad in TRIADS:
@@ -336,7 +346,7 @@ def analyse(functions: StationFunctions, bins: Bins, model: CalibrationModel, no
             parameters: np.ndarray | None = None, tolerance: float = 1e-9) -> IdentifiabilityReport:
     """Rank, null space and absorption of the station parameters for a plan (its bins) and a model."""
     parameters = functions.measured if parameters is None else np.asarray(parameters, float)
-    H, Gp, _, _ = _bin_design(functions, bins, model, parameters, noise)
+    H, Gp, _, _, _ = _bin_design(functions, bins, model, parameters, noise)
     labels = _coefficient_labels(model)
     coefficient_names = [f"{triad}.{name}" for triad, name, _, _ in labels]
     names = coefficient_names + functions.parameter_names

@@ -8,6 +8,7 @@ Per-sample data: table angles along a plan, references from the station's derive
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -68,9 +69,12 @@ def plan_for(station: str, dwell: float = 60.0, rate_deg_s: float = 10.0, turns:
     return tests
 
 
-def typical_truth(with_K2: bool = True, with_G: bool = True) -> ImuModel:
-    """An industrial-grade INS: biases, scale factors and misalignments of the primer's sizes."""
+def typical_truth(with_K2: bool = True, with_G: bool = True, accelerometer_lower: bool = False) -> ImuModel:
+    """An industrial-grade INS: biases, scale factors and misalignments of the primer's sizes.
+    `accelerometer_lower`: the accelerometer K lower-triangular (the body frame tied to that triad)."""
     acc_K = np.diag([210, -150, 330]) * PPM + np.array([[0, 95, -60], [-40, 0, 120], [75, -110, 0]]) * ARCSEC
+    if accelerometer_lower:
+        acc_K = np.tril(acc_K)
     gyr_K = np.diag([120, -80, 260]) * PPM + (np.array([[0, -45, 30], [60, 0, -25], [-90, 140, 0]]) * ARCSEC)
     G = np.array([[0.8, -0.3, 0.2], [0.1, 1.1, -0.4], [-0.5, 0.25, 0.6]]) * DEG_PER_HOUR / G0
     return ImuModel(AccelerometerModel([420 * MICRO_G, -310 * MICRO_G, 650 * MICRO_G], acc_K,
@@ -78,7 +82,9 @@ def typical_truth(with_K2: bool = True, with_G: bool = True) -> ImuModel:
                     GyroModel(np.array([2.1, -1.4, 3.3]) * DEG_PER_HOUR, gyr_K, G if with_G else None))
 
 
+@lru_cache(maxsize=None)
 def station_functions(name: str) -> StationFunctions:
+    """The station's reference functions (cached: deriving and lambdifying takes ~0.3 s)."""
     return StationFunctions(derive_station(load_station(f"fixtures/stations/{name}.yaml")))
 
 
