@@ -95,6 +95,57 @@ def cmd_eval(args) -> int:
     return EXIT_OK
 
 
+def cmd_calibrate(args) -> int:
+    """Calibrate from a plan and a recording. The loaders come from the plan/recording/segments work;
+    their names are the agreed interface (plan.load_plan, recording.read_recording, segments.segments,
+    reference.ReferenceModel); how a plan names its station is assumed to be `plan.station_path`."""
+    from .calibrate import CalibrationModel, calibrate
+    from .derive import derive_station
+    from .identifiability import StationFunctions, analyse, bins_from_segments, estimate_jointly
+    from .model import load_station
+    from .plan import load_plan
+    from .recording import read_recording
+    from .reference import ReferenceModel
+    from .report import file_hash, write_calibration_json, write_report
+    from .segments import segments as cut_segments
+
+    plan = load_plan(args.plan)
+    recording = read_recording(args.recording)
+    station = load_station(plan.station_path)
+    derivation = derive_station(station)
+    model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
+    compensation = not args.no_compensation
+    runs = {}
+    for compensated in (compensation, not compensation):  # the other variant only for the Table 1 comparison
+        reference = ReferenceModel(derivation, compensated=compensated)
+        tests = cut_segments(plan, recording, reference)
+        runs[compensated] = (tests, calibrate(tests, model, progress=args.progress))
+    tests, result = runs[compensation]
+    hashes = {"station": station.source_hash(), "plan": file_hash(args.plan), "recording": file_hash(args.recording)}
+    identifiability = joint = None
+    if all(hasattr(t, "tilt") and hasattr(t, "index") for t in tests):
+        functions = StationFunctions(derivation)
+        identifiability = analyse(functions, bins_from_segments(tests), model, _noise_of(result),
+                                  functions.parameters(compensated=compensation))
+        if args.estimate_deviations:
+            joint = estimate_jointly(tests, functions, model, _noise_of(result), start=result)
+    elif args.estimate_deviations:
+        raise FixtureError(Location(args.recording), "--estimate-deviations needs the table angles per sample",
+                           "segments with `tilt` and `index` arrays")
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_calibration_json(args.out / "calibration.json", result, hashes, compensation, joint)
+    report = write_report(args.out, result, hashes, compensation, comparison=runs[not compensation][1],
+                          identifiability=identifiability, joint=joint, title=f"Calibration: {station.name}")
+    print(f"wrote {args.out / 'calibration.json'} and {report}")
+    return EXIT_OK
+
+
+def _noise_of(result):
+    from .calibrate import NoiseDensities
+
+    return NoiseDensities(result.solutions["accelerometer"].noise_density, result.solutions["gyroscope"].noise_density)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
@@ -110,6 +161,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="e.g. --set index=30deg")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("calibrate", help="estimate the INS error model from a plan and its recording")
+    p.add_argument("plan", type=Path)
+    p.add_argument("recording", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="output directory (calibration.json, report.md)")
+    p.add_argument("--no-compensation", action="store_true", help="references without the fixture's deviations")
+    p.add_argument("--estimate-deviations", action="store_true",
+                   help="also estimate deviations and table azimuth (nonlinear, CasADi)")
+    p.add_argument("--accelerometer-K", choices=["full", "lower"], default="full",
+                   help="9-term K, or 6-term lower-triangular (body frame tied to the triad)")
+    p.add_argument("--gyroscope-K", choices=["full", "lower"], default="full")
+    p.add_argument("--K2", action="store_true", help="estimate the accelerometer quadratic term")
+    p.add_argument("--G", action="store_true", help="estimate the gyro g-sensitivity")
+    p.add_argument("--progress", action="store_true", help="progress bar over the tests")
+    p.set_defaults(func=cmd_calibrate)
     return parser
 
 

@@ -173,3 +173,29 @@ def test_regressors_layout():
     np.testing.assert_array_equal(regressors("gyroscope", f, w), [[1, 0.1, 0.2, 0.3, 1, 2, 3]])
     assert FULL.parameter_names("accelerometer")[:4] == ["bias_x", "bias_y", "bias_z", "K_xx"]
     assert FULL.parameter_names("gyroscope")[-1] == "G_zz" and len(FULL.parameter_names("gyroscope")) == 21
+
+
+def test_calibration_json_and_report(tmp_path):
+    import json
+
+    from fixturegen.imu_model import ImuModel
+    from fixturegen.report import write_calibration_json, write_report
+
+    functions = station_functions("flat")
+    segments = simulate_segments(functions, short_plan("flat"), typical_truth(), INDUSTRIAL_NOISE, FS_SAMPLES,
+                                 np.random.default_rng(6))
+    result = calibrate(segments, FULL)
+    hashes = {"station": "a" * 64, "plan": "b" * 64, "recording": "c" * 64}
+    write_calibration_json(tmp_path / "calibration.json", result, hashes, compensation=True)
+    document = json.loads((tmp_path / "calibration.json").read_text())
+    assert document["hashes"] == hashes and document["schema"] == "fixturegen.calibration/1"
+    loaded = ImuModel.from_dict(document)
+    np.testing.assert_array_equal(loaded.gyroscope.G, result.imu_model().gyroscope.G)
+    np.testing.assert_array_equal(loaded.accelerometer.K2, result.imu_model().accelerometer.K2)
+    assert np.array(document["accelerometer"]["sigma"]["K"]).shape == (3, 3)
+    assert document["gyroscope"]["sigma"]["bias"] == result.solutions["gyroscope"].sigma[:3].tolist()
+    assert len(document["residuals"]) == len(segments)
+    path = write_report(tmp_path, result, hashes, compensation=True)
+    text = path.read_text()
+    assert "| accelerometer | K_xy |" in text and "deg/h" in text and "Table 1" in text
+    assert (tmp_path / "residuals_gyroscope.png").stat().st_size > 10_000
