@@ -186,8 +186,12 @@ class TestStatistics:
         return self.n / self.duration
 
 
-def accumulate(segment: SegmentLike, block: int = 1 << 16) -> TestStatistics:
-    """The sufficient statistics of one segment, accumulated in blocks of `block` samples."""
+def accumulate(segment: SegmentLike, block: int = 4096) -> TestStatistics:
+    """The sufficient statistics of one segment, accumulated in blocks of `block` samples.
+
+    Per block and triad the rows [z, e] (10 columns) are built in a buffer that stays in cache, and one
+    Gram product gives S_zz, S_ze and S_ee together; a row at a time this is the embedded C loop.
+    """
     time = np.asarray(segment.time, dtype=float)
     n = time.shape[0]
     if n < 2:
@@ -196,12 +200,24 @@ def accumulate(segment: SegmentLike, block: int = 1 << 16) -> TestStatistics:
     for name, array in arrays.items():
         if array.shape != (n, 3):
             raise CalibrationError(f"test {segment.test_id}: {name} has shape {array.shape}, expected ({n}, 3)")
-    stats = {triad: TriadStatistics.zero() for triad in TRIADS}
+    grams = {triad: np.zeros((10, 10)) for triad in TRIADS}
+    rows = {triad: np.empty((min(block, n), 10)) for triad in TRIADS}
+    for triad in TRIADS:
+        rows[triad][:, 0] = 1.0
     for start in range(0, n, block):
-        part = slice(start, start + block)
+        part = slice(start, min(n, start + block))
+        m = part.stop - part.start
         f, w = arrays["f_ref"][part], arrays["w_ref"][part]
-        stats["accelerometer"].add(regressors("accelerometer", f, w), arrays["acc"][part] - f)
-        stats["gyroscope"].add(regressors("gyroscope", f, w), arrays["gyr"][part] - w)
+        acc, gyr = rows["accelerometer"][:m], rows["gyroscope"][:m]
+        acc[:, 1:4] = f
+        np.multiply(f, f, out=acc[:, 4:7])
+        np.subtract(arrays["acc"][part], f, out=acc[:, 7:10])
+        gyr[:, 1:4] = w
+        gyr[:, 4:7] = f
+        np.subtract(arrays["gyr"][part], w, out=gyr[:, 7:10])
+        grams["accelerometer"] += acc.T @ acc
+        grams["gyroscope"] += gyr.T @ gyr
+    stats = {triad: TriadStatistics(n, g[:7, :7].copy(), g[:7, 7:].copy(), g[7:, 7:].copy()) for triad, g in grams.items()}
     period = (time[-1] - time[0]) / (n - 1)
     return TestStatistics(int(segment.test_id), str(segment.type), segment.axis, float(time[-1] - time[0] + period),
                           stats)
@@ -415,9 +431,13 @@ def _test_residual(stats: TestStatistics, solutions: dict[str, TriadSolution]) -
 
 
 def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),
-              noise: NoiseDensities | None = None, progress: bool = False) -> CalibrationResult:
+              noise: NoiseDensities | None = None, progress: bool | None = None) -> CalibrationResult:
     """Accumulate each segment's statistics and solve (the end-to-end estimator)."""
     segments = list(segments)
+    if progress is None:  # a bar only where someone waits: long recordings on a terminal
+        import sys
+
+        progress = sys.stderr.isatty() and sum(len(s.time) for s in segments) > 2_000_000
     if progress:
         from tqdm import tqdm
 

@@ -174,7 +174,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--gyroscope-K", choices=["full", "lower"], default="full")
     p.add_argument("--K2", action="store_true", help="estimate the accelerometer quadratic term")
     p.add_argument("--G", action="store_true", help="estimate the gyro g-sensitivity")
-    p.add_argument("--progress", action="store_true", help="progress bar over the tests")
+    p.add_argument("--progress", action="store_true", default=None,
+                   help="progress bar over the tests (default: on a terminal, for long recordings)")
     p.set_defaults(func=cmd_calibrate)
     return parser
 
