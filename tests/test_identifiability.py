@@ -117,8 +117,13 @@ def test_uncompensated_bias_is_the_predicted_one(station, model):
         true_vector = parameter_vector(truth, model, triad)
         assert np.all(np.abs(compensated_result.solutions[triad].values - true_vector) < 4 * sigma), triad
         observed = uncompensated_result.solutions[triad].values - true_vector
-        # Same noise in both runs, so the observed bias is the prediction within the noise.
         np.testing.assert_array_less(np.abs(observed - predicted[triad]), 4 * sigma)
+        # Same noise in both runs: the difference of the two calibrations is the prediction almost exactly
+        # when the deviation is absorbed; when it is not, the leftover reference error meets the noise
+        # through different regressors, which leaves a fraction of a sigma.
+        difference = uncompensated_result.solutions[triad].values - compensated_result.solutions[triad].values
+        tolerance = 0.1 if model.accelerometer_K == "full" else 1.5
+        np.testing.assert_array_less(np.abs(difference - predicted[triad]), tolerance * sigma)
         # The bias is large (hundreds of sigma) -- the test could not pass by accident.
         assert np.max(np.abs(predicted[triad]) / sigma) > 50
         K_form = model.accelerometer_K if triad == "accelerometer" else model.gyroscope_K
