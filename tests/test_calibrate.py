@@ -199,3 +199,45 @@ def test_calibration_json_and_report(tmp_path):
     text = path.read_text()
     assert "| accelerometer | K_xy |" in text and "deg/h" in text and "Table 1" in text
     assert (tmp_path / "residuals_gyroscope.png").stat().st_size > 10_000
+
+
+def test_cli_calibrate_end_to_end(tmp_path, monkeypatch):
+    """`fixturegen calibrate` against stand-ins for the plan/recording/segments modules (being written in
+    parallel): the command wires them to the estimator and writes calibration.json and the report."""
+    import json
+    import sys
+    import types
+
+    from fixturegen.cli import main
+
+    functions = station_functions("special45")
+    plan_tests = short_plan("special45")
+
+    class Reference:
+        def __init__(self, derivation, compensated=True):
+            self.parameters = functions.parameters(compensated=compensated)
+
+    def cut(plan, recording, reference):
+        return simulate_segments(functions, plan_tests, typical_truth(accelerometer_lower=True), INDUSTRIAL_NOISE, FS_SAMPLES,
+                                 np.random.default_rng(12), used_parameters=reference.parameters)
+
+    stand_ins = {"fixturegen.plan": {"load_plan": lambda path: types.SimpleNamespace(
+                     station_path="fixtures/stations/special45.yaml")},
+                 "fixturegen.recording": {"read_recording": lambda path: None},
+                 "fixturegen.reference": {"ReferenceModel": Reference},
+                 "fixturegen.segments": {"segments": cut}}
+    for name, attributes in stand_ins.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attributes)
+        monkeypatch.setitem(sys.modules, name, module)
+    (tmp_path / "plan.yaml").write_text("plan")
+    (tmp_path / "recording.npz").write_bytes(b"recording")
+    out = tmp_path / "out"
+    status = main(["calibrate", str(tmp_path / "plan.yaml"), str(tmp_path / "recording.npz"), "--K2", "--G",
+                   "--accelerometer-K", "lower", "--estimate-deviations", "--out", str(out)])
+    assert status == 0
+    document = json.loads((out / "calibration.json").read_text())
+    assert document["compensation"] is True and document["model"]["accelerometer_K"] == "lower"
+    assert len(document["hashes"]["recording"]) == 64 and document["joint"]["parameter_names"] == ["alpha2", "alpha3", "A"]
+    report = (out / "report.md").read_text()
+    assert "Original (uncompensated)" in report and "## Identifiability" in report and "## Joint estimation" in report
