@@ -157,8 +157,8 @@ def test_lower_triangular_accelerometer_model():
 
 def test_a_plan_that_cannot_separate_coefficients_says_which():
     functions = station_functions("flat")
-    # Only the two tilt-0 positions: every sensor axis but x sees zero force, so K_yx and bias_y cannot be
-    # told apart from ... everything else; the error must name the combination.
+    # Only tilt 0 and 180 deg at index 0: the force is always along body x, so no sensor axis can separate
+    # its bias, its x-coefficients and K2 (f_x^2 = g^2 in both), nor see y or z at all; the error must say so.
     plan = [PlannedTest(0, "static", None, 0.0, 0.0, 0.0, 10.0), PlannedTest(1, "static", None, np.pi, 0.0, 0.0, 10.0)]
     segments = simulate_segments(functions, plan, typical_truth(), INDUSTRIAL_NOISE, FS_SAMPLES,
                                  np.random.default_rng(1))
