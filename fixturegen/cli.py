@@ -129,34 +129,32 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_calibrate(args) -> int:
-    """Calibrate from a plan and a recording. The loaders come from the plan/recording/segments work;
-    their names are the agreed interface (plan.load_plan, recording.read_recording, segments.segments,
-    reference.ReferenceModel); how a plan names its station is assumed to be `plan.station_path`."""
+    """Calibrate from a plan and a recording: references with the fixture's measured deviations
+    (compensated) or with none (`--no-compensation`); the other variant is run too, for the
+    paper's Table 1 comparison in the report."""
     from .calibrate import CalibrationModel, calibrate
-    from .derive import derive_station
     from .identifiability import StationFunctions, analyse, bins_from_segments, estimate_jointly
-    from .model import load_station
     from .plan import load_plan
     from .recording import read_recording
-    from .reference import ReferenceModel
     from .report import file_hash, write_calibration_json, write_report
+    from .segments import reference_models
     from .segments import segments as cut_segments
 
     plan = load_plan(args.plan)
-    recording = read_recording(args.recording)
-    station = load_station(plan.station_path)
-    derivation = derive_station(station)
+    recording = read_recording(args.recording, plan=plan)
+    station = plan.station
+    derivation = plan.derivation()
     model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
     compensation = not args.no_compensation
     runs = {}
     for compensated in (compensation, not compensation):  # the other variant only for the Table 1 comparison
-        reference = ReferenceModel(derivation, compensated=compensated)
+        reference = reference_models(plan, "measured" if compensated else "zero")
         tests = cut_segments(plan, recording, reference)
         runs[compensated] = (tests, calibrate(tests, model, progress=args.progress))
     tests, result = runs[compensation]
     hashes = {"station": station.source_hash(), "plan": file_hash(args.plan), "recording": file_hash(args.recording)}
     identifiability = joint = None
-    if all(hasattr(t, "tilt") and hasattr(t, "index") for t in tests):
+    if all(t.tilt is not None and t.index is not None for t in tests):
         functions = StationFunctions(derivation)
         identifiability = analyse(functions, bins_from_segments(tests), model, _noise_of(result),
                                   functions.parameters(compensated=compensation))
