@@ -95,6 +95,28 @@ def cmd_eval(args) -> int:
     return EXIT_OK
 
 
+def cmd_generate(args) -> int:
+    from .codegen import generate, resolve_stations
+
+    for name, count in generate(resolve_stations(args.stations, args.fixtures), args.out):
+        print(f"{args.out / name}: {count} files")
+    return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    from .codegen import check, orphan_folders, resolve_stations
+    from .model import load_station
+
+    paths = resolve_stations(args.stations, args.fixtures)
+    ok, lines = check(paths, args.out, points=args.points)
+    print("\n".join(lines))
+    if not args.stations:  # every station: a folder of none is stale too
+        for orphan in orphan_folders(args.out, [load_station(p).name for p in paths]):
+            print(f"{args.out / orphan}: STALE, no station generates it any more (remove it)")
+            ok = False
+    return EXIT_OK if ok else EXIT_FAIL
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
@@ -110,6 +132,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="e.g. --set index=30deg")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_eval)
+
+    for name, text in (("generate", "generate C, numpy and CasADi code of stations into --out"),
+                       ("check", "re-derive, re-verify and regenerate in memory; compare with --out")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("stations", nargs="*", metavar="STATION", help="station files or names (default: all)")
+        p.add_argument("--out", type=Path, default=Path("generated"), help="output folder (default generated/)")
+        p.add_argument("--fixtures", type=Path, default=Path("fixtures"), help="where to find stations")
+        if name == "check":
+            p.add_argument("--points", type=int, default=100, help="random points of the numeric checks")
+        p.set_defaults(func=cmd_generate if name == "generate" else cmd_check)
     return parser
 
 

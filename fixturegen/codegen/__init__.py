@@ -1,0 +1,271 @@
+"""Code generation: embedded C, numpy and CasADi functions of each station, from one set of
+expressions (spec.py) through Jinja2 templates (templates/ at the repository root).
+
+    generate(stations, out_dir)   render every station and write `out_dir/<station>/` atomically
+    check(stations, out_dir)      re-derive, re-verify, render in memory and compare with out_dir
+
+Output is deterministic: the same sources give byte-identical files on any machine (sorted
+angles, canonical CSE order, numbered temporaries, paths relative to the sources' common folder,
+no dates, no machine names).
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+import sympy as sp
+
+from .. import __version__
+from ..derive import OMEGA, StationDerivation, derive_station
+from ..errors import FixtureError, Location
+from ..model import find_stations, load_station
+from .backends import BACKENDS
+from .printer import digits17, lower
+from .spec import station_functions
+
+TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
+STAGING_PREFIX = ".fixturegen-staging-"
+PREVIOUS_PREFIX = ".fixturegen-previous-"
+
+
+def _environment() -> jinja2.Environment:
+    environment = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), trim_blocks=True,
+                                     lstrip_blocks=True, keep_trailing_newline=True,
+                                     undefined=jinja2.StrictUndefined, autoescape=False)
+    environment.filters["rstrip"] = lambda text: str(text).rstrip()
+    return environment
+
+
+def _source_names(sd: StationDerivation) -> list[str]:
+    """Source paths relative to their common folder: the same text on every machine and cwd."""
+    paths = [Path(p).resolve() for p in sd.station.sources]
+    root = Path(os.path.commonpath([str(p.parent) for p in paths]))
+    return [p.relative_to(root).as_posix() for p in paths]
+
+
+def _check_identifier(sd: StationDerivation) -> None:
+    name = sd.station.name
+    if not name.isidentifier() or not name.isascii():
+        raise FixtureError(Location(sd.station.path), f"station name {name!r} is not a C identifier",
+                           "use letters, digits and underscores, starting with a letter")
+
+
+def station_context(sd: StationDerivation) -> dict:
+    """Everything the templates see for one station (backends add their printed bodies)."""
+    _check_identifier(sd)
+    name = sd.station.name
+    functions = []
+    for spec in station_functions(sd):
+        full = f"{name}_{spec.name}"
+        functions.append({"spec": spec, "model": lower(spec), "full_name": full, "FULL_NAME": full.upper()})
+    info = {
+        "version": __version__, "station": name, "source_hash": sd.station.source_hash(),
+        "sources": _source_names(sd),
+        "closed_forms": [("C_B^X", str(sd.fixture.simple["C_B_X"])), ("C_N^X", str(sd.simple["C_N_X"]))],
+        "omega": digits17(OMEGA), "functions": functions,
+    }
+    nominal = sd.nominal_values()
+    example = {"A": digits17(nominal[sd.inputs[2]]), "lat": digits17(nominal[sd.inputs[3]]),
+               "g": digits17(sp.sympify(nominal[sd.inputs[4]])),
+               "deviations": [(d.name, digits17(nominal[d])) for d in sd.deviation_symbols]}
+    return {"station": name, "PREFIX": name.upper(), "info": info, "functions": functions,
+            "deviations": [d.name for d in sd.deviation_symbols], "example": example}
+
+
+def _metadata(context: dict) -> str:
+    def argument(a):
+        entry = {"name": a.name, "shape": list(a.shape), "size": a.size, "unit": a.unit, "doc": a.doc}
+        if a.element_names:
+            entry["elements"] = list(a.element_names)
+        return entry
+
+    info = context["info"]
+    data = {
+        "station": context["station"], "fixturegen_version": info["version"], "source_hash": info["source_hash"],
+        "sources": info["sources"], "closed_forms": dict(info["closed_forms"]),
+        "layout": "matrices row-major; deviations in the order listed",
+        "functions": [{"name": f["full_name"], "summary": f["spec"].summary,
+                       "inputs": [argument(a) for a in f["spec"].inputs],
+                       "outputs": [argument(a) for a in f["spec"].outputs],
+                       "ops": {"total": f["model"].ops.total, **vars(f["model"].ops)},
+                       "sin_cos_pairs": f["model"].trig_pairs, "distinct_angles": f["model"].distinct_angles}
+                      for f in context["functions"]],
+    }
+    return json.dumps(data, indent=2, sort_keys=False) + "\n"
+
+
+def render_station(sd: StationDerivation) -> dict[str, bytes]:
+    """Every generated file of a station: path relative to `out_dir/<station>/` -> bytes."""
+    environment = _environment()
+    context = station_context(sd)
+
+    def render(template: str, ctx: dict, **extra) -> str:
+        return environment.get_template(template).render(**ctx, **extra)
+
+    files: dict[str, bytes] = {"metadata.json": _metadata(context).encode()}
+    for backend in BACKENDS:
+        for path, content in backend.files(context, render).items():
+            files[path] = content.encode("utf-8") if isinstance(content, str) else content
+    return dict(sorted(files.items()))
+
+
+def resolve_stations(names: list, root: str | Path = "fixtures") -> list[Path]:
+    """Station files from paths or station names (looked up below `root`); all of them if none."""
+    available = find_stations(root)
+    if not names:
+        return available
+    found = []
+    for name in names:
+        path = Path(name)
+        if path.is_file():
+            found.append(path)
+            continue
+        matches = [p for p in available if load_station(p).name == str(name)]
+        if not matches:
+            raise FixtureError(Location(str(name)), f"no station file or station named {str(name)!r}",
+                               f"give a station file or one of: {', '.join(load_station(p).name for p in available)}")
+        found.extend(matches)
+    return found
+
+
+# --- writing, atomically ------------------------------------------------------------------------
+
+def _recover(out_dir: Path, station: str) -> None:
+    """Finish or undo a swap that an interrupted run left half done."""
+    target, previous = out_dir / station, out_dir / (PREVIOUS_PREFIX + station)
+    if previous.exists():
+        if target.exists():
+            shutil.rmtree(previous)
+        else:
+            previous.rename(target)
+    staging = out_dir / (STAGING_PREFIX + station)
+    if staging.exists():
+        shutil.rmtree(staging)
+
+
+def write_station(out_dir: Path, station: str, files: dict[str, bytes]) -> None:
+    """Write `out_dir/<station>/` so that an interruption leaves the previous files intact.
+
+    All files go to a staging folder beside it first (fsynced); only then is the old folder
+    renamed away and the staging folder renamed into place, and the old one removed. A run
+    interrupted between the two renames is repaired by the next one (`_recover`).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _recover(out_dir, station)
+    staging, target = out_dir / (STAGING_PREFIX + station), out_dir / station
+    previous = out_dir / (PREVIOUS_PREFIX + station)
+    for relative, content in files.items():
+        path = staging / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "wb") as handle:
+            handle.write(content)
+            handle.flush()
+            os.fsync(handle.fileno())
+    if target.exists():
+        target.rename(previous)
+    staging.rename(target)
+    if previous.exists():
+        shutil.rmtree(previous)
+
+
+def generate(stations: list[Path], out_dir: Path) -> list[tuple[str, int]]:
+    """Render every station first (nothing is written if any fails), then write each one."""
+    rendered = []
+    for path in stations:
+        sd = derive_station(load_station(path))
+        rendered.append((sd.station.name, render_station(sd)))
+    for name, files in rendered:
+        write_station(Path(out_dir), name, files)
+    return [(name, len(files)) for name, files in rendered]
+
+
+# --- checking -----------------------------------------------------------------------------------
+
+@dataclass
+class CheckResult:
+    station: str
+    verified: bool
+    verify_text: str
+    missing: list[str] = field(default_factory=list)
+    extra: list[str] = field(default_factory=list)
+    changed: dict[str, str] = field(default_factory=dict)  # path -> diff summary
+
+    @property
+    def fresh(self) -> bool:
+        return not (self.missing or self.extra or self.changed)
+
+    @property
+    def ok(self) -> bool:
+        return self.verified and self.fresh
+
+    def text(self) -> str:
+        if self.ok:
+            return f"{self.station}: fresh, all properties hold"
+        lines = [f"{self.station}: " + ", ".join(
+            part for part in ("" if self.verified else "a property FAILS", "" if self.fresh else "STALE") if part)]
+        if not self.verified:
+            lines.append(self.verify_text)
+        lines += [f"  missing: {p}" for p in self.missing]
+        lines += [f"  not generated any more: {p}" for p in self.extra]
+        for path, summary in self.changed.items():
+            lines.append(f"  changed: {path}")
+            lines += ["    " + line for line in summary.splitlines()]
+        if not self.fresh:
+            lines.append("  run `fixturegen generate` and commit generated/")
+        return "\n".join(lines)
+
+
+def _diff_summary(old: bytes, new: bytes, path: str, limit: int = 12) -> str:
+    try:
+        old_text, new_text = old.decode("utf-8"), new.decode("utf-8")
+    except UnicodeDecodeError:
+        return f"binary, {len(old)} bytes on disk, {len(new)} bytes generated"
+    diff = list(difflib.unified_diff(old_text.splitlines(), new_text.splitlines(), f"{path} (on disk)",
+                                     f"{path} (generated)", lineterm="", n=0))
+    changed = sum(1 for line in diff[2:] if line[:1] in "+-" and not line.startswith(("+++", "---")))
+    shown = diff[2:2 + limit]
+    more = len(diff) - 2 - len(shown)
+    return "\n".join([f"{changed} line(s) differ", *shown] + ([f"... {more} more diff line(s)"] if more > 0 else []))
+
+
+def check_station(sd: StationDerivation, out_dir: Path, points: int = 100) -> CheckResult:
+    from ..verify import verify
+
+    report = verify(sd, points=points)
+    files = render_station(sd)
+    folder = Path(out_dir) / sd.station.name
+    result = CheckResult(sd.station.name, report.holds, report.text())
+    on_disk = {p.relative_to(folder).as_posix() for p in folder.rglob("*")
+               if p.is_file() and "__pycache__" not in p.parts} if folder.is_dir() else set()
+    result.missing = sorted(set(files) - on_disk)
+    result.extra = sorted(on_disk - set(files))
+    for path in sorted(set(files) & on_disk):
+        old = (folder / path).read_bytes()
+        if old != files[path]:
+            result.changed[path] = _diff_summary(old, files[path], path)
+    return result
+
+
+def check(stations: list[Path], out_dir: Path, points: int = 100) -> tuple[bool, list[str]]:
+    """Check every station; with every station of the project, also flag folders of no station."""
+    lines, ok, names = [], True, set()
+    for path in stations:
+        result = check_station(derive_station(load_station(path)), out_dir, points)
+        names.add(result.station)
+        ok &= result.ok
+        lines.append(result.text())
+    return ok, lines
+
+
+def orphan_folders(out_dir: Path, stations: list[str]) -> list[str]:
+    """Folders of `out_dir` that no station generates (a station renamed or removed)."""
+    if not Path(out_dir).is_dir():
+        return []
+    return sorted(p.name for p in Path(out_dir).iterdir() if p.is_dir() and p.name not in stations
+                  and not p.name.startswith("."))

@@ -1,0 +1,293 @@
+"""Lowering of a FunctionSpec to straight-line code, and printing of its expressions.
+
+`lower` turns a FunctionSpec into a `CodeModel` that every backend prints the same way:
+
+1. *Trig hoisting.* Every distinct angle gets one local and one sin/cos pair (only the half that
+   is used is emitted). Angles are canonical: sympy writes `sin(-x)` as `-sin(x)` and `cos(-x)` as
+   `cos(x)`, so gcc can fuse the pair into one `sincos` call (docs/codegen.md).
+2. *CSE* over all outputs of the function together (values and Jacobian alike), with temporaries
+   named t0, t1, ... in sympy's canonical order, so that output is the same on every machine.
+3. *Printing* with the zeros already gone (sympy drops `x*0` and `x + 0`; strict IEEE rules would
+   keep them in C), numeric factors folded into one exact literal with 17 significant digits, and
+   integer powers written as products. Operations are counted as they are printed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from decimal import Decimal
+from typing import Callable
+
+import sympy as sp
+
+from .spec import Argument, FunctionSpec
+
+#: Names the lowering may create; an input with one of these names would clash.
+TEMPORARY_PREFIX = "t"
+
+
+@dataclass
+class OpCount:
+    add: int = 0
+    mul: int = 0
+    div: int = 0
+    neg: int = 0
+    sin: int = 0
+    cos: int = 0
+
+    @property
+    def arithmetic(self) -> int:
+        return self.add + self.mul + self.div + self.neg
+
+    @property
+    def total(self) -> int:
+        return self.arithmetic + self.sin + self.cos
+
+    def __iadd__(self, other: "OpCount") -> "OpCount":
+        for name in ("add", "mul", "div", "neg", "sin", "cos"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        return self
+
+    def text(self) -> str:
+        return (f"{self.total} ({self.add} add, {self.mul} mul, {self.div} div, {self.neg} neg, "
+                f"{self.sin} sin, {self.cos} cos)")
+
+
+@dataclass(frozen=True)
+class Trig:
+    """One hoisted trig value: `name = function(angle)`."""
+
+    name: str
+    function: str  # "sin" or "cos"
+    angle: str  # name of the angle local or input
+
+
+@dataclass
+class CodeModel:
+    """A function as straight-line code: unpack inputs, angles, trig, temporaries, outputs."""
+
+    spec: FunctionSpec
+    unpack: list[tuple[str, Argument, int]]  # local name, vector input, element index
+    unused_inputs: list[Argument]
+    angles: list[tuple[str, sp.Expr]]  # compound angles that get a local: name, expression
+    trig: list[Trig]
+    temporaries: list[tuple[sp.Symbol, sp.Expr]]
+    outputs: list[tuple[Argument, int, sp.Expr]]  # output argument, element index, expression
+    distinct_angles: int = 0
+    constants: dict = field(default_factory=dict)  # constant symbol -> exact value
+    ops: OpCount = field(default_factory=OpCount)
+
+    @property
+    def trig_pairs(self) -> int:
+        """Angles whose sin and cos are both used: one `sincos` each after gcc's fusion."""
+        names = {}
+        for trig in self.trig:
+            names.setdefault(trig.angle, set()).add(trig.function)
+        return sum(1 for functions in names.values() if len(functions) == 2)
+
+
+def lower(spec: FunctionSpec) -> CodeModel:
+    """Hoist trig, CSE and collect everything a backend prints, deterministically."""
+    expressions = spec.output_expressions()
+    atoms = set()
+    for expression in expressions:
+        atoms |= expression.atoms(sp.sin, sp.cos)
+    angles = sorted({atom.args[0] for atom in atoms}, key=sp.default_sort_key)
+    for angle in angles:
+        if angle.could_extract_minus_sign():  # sympy's canonical form never leaves one; be sure
+            raise AssertionError(f"angle {angle} is not canonical: would print sin(-x)")
+    # Symbols are their own angle locals; compound angles (alpha3 + pi/4) get q0, q1, ...
+    compound = [(f"q{i}", a) for i, a in enumerate(a for a in angles if not isinstance(a, sp.Symbol))]
+    names = {angle: name for name, angle in compound}
+    names.update({angle: angle.name for angle in angles if isinstance(angle, sp.Symbol)})
+    replacements, trig_symbols = {}, {}
+    for angle in angles:
+        for function in (sp.sin, sp.cos):
+            symbol = sp.Symbol(f"{function.__name__[0]}_{names[angle]}", real=True)
+            replacements[function(angle)] = symbol
+            trig_symbols[symbol] = Trig(symbol.name, function.__name__, names[angle])
+    hoisted = [expression.xreplace(replacements) for expression in expressions]
+    constants = dict(spec.constants)
+    hoisted = _freeze_irrational(hoisted, constants)
+    temporaries, reduced = sp.cse(hoisted, symbols=sp.numbered_symbols(TEMPORARY_PREFIX, real=True),
+                                  order="canonical")
+    # A temporary that is only a constant (sqrt(2)/2) is folded back into the literals that use it.
+    folded = {}
+    kept = []
+    for symbol, expression in temporaries:
+        expression = expression.xreplace(folded)
+        if expression.free_symbols <= set(constants):
+            folded[symbol] = expression
+        else:
+            kept.append((symbol, expression))
+    # Number what is left t0, t1, ... without gaps.
+    renumbered = {old: sp.Symbol(f"{TEMPORARY_PREFIX}{i}", real=True) for i, (old, _) in enumerate(kept)}
+    rename = lambda e: e.xreplace(folded).xreplace(renumbered)  # noqa: E731
+    temporaries = [(renumbered[old], rename(expression)) for old, expression in kept]
+    reduced = [rename(expression) for expression in reduced]
+    # sympy's cse can leave an output equal to a temporary's expression (its -x*y post-pass).
+    known = {expression: symbol for symbol, expression in temporaries}
+    reduced = [known.get(expression, expression) for expression in reduced]
+    used = set()
+    for expression in [e for _, e in temporaries] + list(reduced):
+        used |= expression.free_symbols
+    trig = [trig_symbols[s] for s in sorted(trig_symbols, key=lambda s: s.name) if s in used]
+    # Keep the angle order (sorted angles), sin before cos, so that output reads naturally.
+    order = {names[a]: i for i, a in enumerate(angles)}
+    trig.sort(key=lambda t: (order[t.angle], t.function != "sin"))
+    used_angles = {t.angle for t in trig}
+    inputs_used = set(used)
+    for angle, name in names.items():
+        if name in used_angles:
+            inputs_used |= angle.free_symbols
+    compound = [(name, angle) for name, angle in compound if name in used_angles]
+    unpack, unused = [], []
+    for argument in spec.inputs:
+        if argument.element_names:
+            for i, symbol in enumerate(argument.value):
+                if symbol in inputs_used:
+                    unpack.append((symbol.name, argument, i))
+        if not any(symbol in inputs_used for symbol in argument.value):
+            unused.append(argument)
+    outputs = []
+    flat = iter(reduced)
+    for argument in spec.outputs:
+        for i in range(argument.size):
+            outputs.append((argument, i, next(flat)))
+    model = CodeModel(spec, unpack, unused, compound, trig, list(temporaries), outputs, len(used_angles),
+                      constants=constants)
+    counter = ExpressionPrinter(lambda v: "0", constants)
+    for _, angle in compound:
+        counter.print(angle)
+    for _, expression in temporaries:
+        counter.print(expression)
+    for _, _, expression in outputs:
+        counter.print(expression)
+    model.ops = counter.ops
+    model.ops.sin = sum(t.function == "sin" for t in trig)
+    model.ops.cos = sum(t.function == "cos" for t in trig)
+    return model
+
+
+def _freeze_irrational(expressions: list[sp.Expr], constants: dict) -> list[sp.Expr]:
+    """Stand irrational constants (sqrt(2), pi) in for symbols, so that CSE does not make
+    temporaries of constants; the printer folds them with the other numbers of their product."""
+    found = set()
+    for expression in expressions:
+        for node in sp.preorder_traversal(expression):
+            if node.is_number and not node.is_Rational and (node.is_Pow or node.is_NumberSymbol):
+                found.add(node)
+    mapping = {}
+    for i, node in enumerate(sorted(found, key=sp.default_sort_key)):
+        symbol = sp.Symbol(f"_K{i}", positive=True)
+        mapping[node] = symbol
+        constants[symbol] = node
+    return [expression.xreplace(mapping) for expression in expressions]
+
+
+def digits17(value: sp.Expr) -> str:
+    """An exact constant with 17 significant digits (round-trips any double), machine independent."""
+    if value.is_Integer or (value.is_Float and value == int(value)):
+        return f"{int(value)}.0"
+    text = f"{Decimal(str(sp.N(value, 40))):.16e}"
+    mantissa, exponent = text.split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+_ATOM, _MUL, _ADD = 3, 2, 1
+
+
+class ExpressionPrinter:
+    """Prints sympy expressions of +, -, *, /, integer powers, symbols and constants.
+
+    `literal(text)` wraps a positive constant's digits (C: `FG_C(...)`); `constants` maps symbols
+    that stand for exact constants to their values. Functions never reach the printer (trig is
+    hoisted into symbols); anything else (sqrt of a variable, abs, ...) is an error, not a silent
+    fallback.
+    """
+
+    def __init__(self, literal: Callable[[str], str], constants: dict | None = None,
+                 name: Callable[[sp.Symbol], str] = lambda s: s.name):
+        self.literal = literal
+        self.constants = constants or {}
+        self.name = name
+        self.ops = OpCount()
+
+    def _is_constant(self, e: sp.Expr) -> bool:
+        return e.is_number or not (e.free_symbols - set(self.constants))
+
+    def print(self, expression: sp.Expr) -> str:
+        return self._print(sp.sympify(expression))[0]
+
+    def _print(self, e: sp.Expr) -> tuple[str, int]:
+        if e.free_symbols and self._is_constant(e):
+            return self._print(e.xreplace(self.constants))
+        if e.is_Symbol:
+            return self.name(e), _ATOM
+        if e.is_number:
+            if e.is_negative:
+                self.ops.neg += 1
+                return "-" + self.literal(digits17(-e)), _MUL
+            return self.literal(digits17(e)), _ATOM
+        if e.is_Add:
+            return self._add(e)
+        if e.is_Mul or e.is_Pow:
+            return self._mul(e)
+        raise NotImplementedError(f"cannot print {type(e).__name__}: {e}")
+
+    def _add(self, e: sp.Expr) -> tuple[str, int]:
+        terms = list(e.as_ordered_terms())
+        positive = [t for t in terms if not t.could_extract_minus_sign()]
+        negative = [t for t in terms if t.could_extract_minus_sign()]
+        ordered = positive + negative  # start with a positive term where there is one
+        text = ""
+        for i, term in enumerate(ordered):
+            minus = term.could_extract_minus_sign()
+            body, prec = self._print(-term if minus else term)
+            if i == 0:
+                if minus:
+                    self.ops.neg += 1
+                    text = "-" + (body if prec >= _MUL else f"({body})")
+                else:
+                    text = body
+            else:
+                self.ops.add += 1
+                text += (" - " if minus else " + ") + (body if prec > _ADD else f"({body})")
+        return text, _ADD
+
+    def _mul(self, e: sp.Expr) -> tuple[str, int]:
+        factors = sp.Mul.make_args(e)
+        constant = sp.Mul(*[f.xreplace(self.constants) for f in factors if self._is_constant(f)])
+        variables = [f for f in factors if not self._is_constant(f)]
+        if not variables:
+            return self._print(constant)
+        numerator, denominator = [], []
+        for factor in variables:
+            base, exponent = factor.as_base_exp()
+            if not exponent.is_Integer:
+                raise NotImplementedError(f"cannot print non-integer power {factor}")
+            (numerator if exponent > 0 else denominator).extend([base] * abs(int(exponent)))
+        sign = ""
+        if constant.is_negative:
+            sign, constant = "-", -constant
+        parts = [] if constant == 1 else [self.literal(digits17(constant))]
+        for base in numerator:
+            body, prec = self._print(base)
+            parts.append(body if prec >= _MUL else f"({body})")
+        if not parts:
+            parts = [self.literal("1.0")]
+        self.ops.mul += len(parts) - 1
+        text = "*".join(parts)
+        if denominator:
+            pieces = []
+            for base in denominator:
+                body, prec = self._print(base)
+                pieces.append(body if prec >= _ATOM else f"({body})")
+            self.ops.div += 1
+            self.ops.mul += len(pieces) - 1
+            below = pieces[0] if len(pieces) == 1 else "(" + "*".join(pieces) + ")"
+            text = f"{text}/{below}"
+        if sign:
+            self.ops.neg += 1
+            return sign + text, _MUL
+        return text, _MUL if len(parts) > 1 or denominator else _ATOM

@@ -1,0 +1,159 @@
+"""What each generated function computes: one FunctionSpec per function, built from a station's
+derivation in one place (`station_functions`), shared by every backend.
+
+Output expressions are built by pushing vectors through the station's canonical chain
+(`P R_n ... R_1`, chain.SimpleChain) rather than by taking columns of the closed-form matrix: the
+result is the same closed form, but the nesting is that of rotating a vector one elementary factor
+at a time (4 multiplies and 2 adds each), which CSE keeps, so the code stays near the fewest
+operations. Every expression uses only the chain's distinct angles, so each needs one sin/cos pair.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from ..chain import AXES, SimpleChain
+from ..derive import OMEGA, StationDerivation
+from ..symbols import AZIMUTH, G, INDEX, LAT, TILT
+
+#: The earth rate as a symbol in output expressions (its value: derive.OMEGA, rad/s). A number
+#: would be distributed over the sum it multiplies (one multiply per term instead of one).
+OMEGA_SYMBOL = sp.Symbol("Omega", positive=True)
+
+
+@dataclass(frozen=True)
+class Argument:
+    """One named input or output: a scalar or a vector of symbols, or a matrix of expressions."""
+
+    name: str
+    value: tuple  # input: tuple of sympy Symbols; output: tuple of expressions, row-major
+    shape: tuple[int, int]  # (rows, columns); a vector is (n, 1)
+    unit: str
+    doc: str
+    element_names: tuple[str, ...] = ()  # names of a vector input's elements (deviations)
+
+    @property
+    def size(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    @property
+    def is_scalar(self) -> bool:
+        return self.shape == (1, 1) and not self.element_names
+
+    @property
+    def python_shape(self) -> tuple[int, ...]:
+        """numpy's trailing shape of an output: (3,) for a vector, (3, 3) for a matrix."""
+        return (self.shape[0],) if self.shape[1] == 1 else self.shape
+
+
+@dataclass(frozen=True)
+class FunctionSpec:
+    """A function to generate: `name(inputs...) -> outputs...`, the same in every backend."""
+
+    name: str  # without the station prefix
+    summary: str
+    inputs: tuple[Argument, ...]
+    outputs: tuple[Argument, ...]
+    #: Symbols that stand for exact constants (earth rate): kept symbolic so that sympy does not
+    #: distribute them over sums, printed as literals.
+    constants: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
+
+    def input_symbols(self) -> list[sp.Symbol]:
+        return [s for argument in self.inputs for s in argument.value]
+
+    def output_expressions(self) -> list[sp.Expr]:
+        return [e for argument in self.outputs for e in argument.value]
+
+    def exact_outputs(self) -> list[sp.Expr]:
+        """The outputs with the constants' values put in (for checks against the derivation)."""
+        values = dict(self.constants)
+        return [e.xreplace(values) for e in self.output_expressions()]
+
+
+def _scalar(symbol: sp.Symbol, unit: str, doc: str) -> Argument:
+    return Argument(symbol.name, (symbol,), (1, 1), unit, doc)
+
+
+def _output(name: str, matrix: sp.Matrix, unit: str, doc: str) -> Argument:
+    return Argument(name, tuple(sp.sympify(e) for e in matrix), (matrix.rows, matrix.cols), unit, doc)
+
+
+def rotate(simple: SimpleChain, vector: sp.Matrix) -> sp.Matrix:
+    """`C v` for the chain's matrix C, one elementary factor at a time, then the permutation."""
+    for rotation in simple.rotations:
+        vector = rotation.matrix() * vector
+    return sp.Matrix(simple.permutation) * vector
+
+
+def chain_rate_axes(simple: SimpleChain, variable: sp.Symbol) -> sp.Matrix:
+    """Angular velocity of the chain's last frame per unit rate of `variable`, in that frame.
+
+    For C = P R_n ... R_1 (passive): omega = P sum_k (R_n ... R_{k+1}) e_k d(theta_k)/d(variable);
+    the canonical chain gives the same vector as the file's chain, over the canonical angles.
+    """
+    omega = sp.zeros(3, 1)
+    for k, rotation in enumerate(simple.rotations):
+        weight = sp.diff(rotation.angle, variable)
+        if weight == 0:
+            continue
+        vector = sp.zeros(3, 1)
+        vector[AXES.index(rotation.axis)] = weight
+        for later in simple.rotations[k + 1:]:
+            vector = later.matrix() * vector
+        omega += vector
+    return sp.Matrix(simple.permutation) * omega
+
+
+def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
+    """The functions every station gets, in the order they are generated and documented."""
+    deviations = sd.deviation_symbols
+    dev_names = tuple(d.name for d in deviations)
+    dev = (Argument("deviations", tuple(deviations), (len(deviations), 1), "rad",
+                    "measured fixture deviations, in this order: " + ", ".join(dev_names), dev_names),) \
+        if deviations else ()
+    tilt = _scalar(TILT, "rad", "outer (tilt) axis angle of the turntable")
+    index = _scalar(INDEX, "rad", "inner (index) axis angle of the turntable")
+    azimuth = _scalar(AZIMUTH, "rad", "table azimuth: from true North to the tilt axis, about Down")
+    lat = _scalar(LAT, "rad", "site geodetic latitude")
+    g = _scalar(G, "m/s^2", "local gravity magnitude")
+
+    simple = sd.simple["C_N_X"]
+    f_B = -G * rotate(simple, sp.Matrix([0, 0, 1]))
+    w_B = OMEGA_SYMBOL * rotate(simple, sp.Matrix([sp.cos(LAT), 0, -sp.sin(LAT)]))
+    correction = sd.fixture.simple["C_B_X"].matrix()
+    dcm = simple.matrix()
+    u_tilt = chain_rate_axes(simple, TILT)
+    u_index = chain_rate_axes(simple, INDEX)
+
+    earth_rate = ((OMEGA_SYMBOL, OMEGA),)
+    f_doc = "specific force sensed at rest in the body frame X: -C_N^X [0, 0, g]"
+    w_doc = "earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat]"
+    functions = [
+        FunctionSpec("correction", "Correction matrix C_B^X of the fixture (identity at zero deviations).",
+                     dev, (_output("C_B_X", correction, "1", "correction DCM C_B^X, row-major"),)),
+        FunctionSpec("dcm", "Full DCM C_N^X from navigation frame N (NED) to the actual body frame X.",
+                     (tilt, index, azimuth) + dev, (_output("C_N_X", dcm, "1", "DCM C_N^X, row-major"),)),
+        FunctionSpec("reference", "Reference values of a static test: specific force and earth rate in X.",
+                     (tilt, index, azimuth, lat, g) + dev,
+                     (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc)),
+                     earth_rate),
+        FunctionSpec("rate_axes", "Table-rate terms of rate tests: body angular velocity per unit table "
+                     "rate about each table axis; the gyros sense w_B + rate * u_axis.",
+                     (tilt, index) + dev,
+                     (_output("u_tilt", u_tilt, "rad/s per rad/s", "body rate per unit tilt-axis rate"),
+                      _output("u_index", u_index, "rad/s per rad/s", "body rate per unit index-axis rate"))),
+    ]
+    if deviations:
+        jac_f = f_B.jacobian(sp.Matrix(deviations))
+        jac_w = w_B.jacobian(sp.Matrix(deviations))
+        functions.append(FunctionSpec(
+            "reference_jacobian", "Reference values and their Jacobian with respect to the deviations "
+            "(one CSE over values and derivatives).",
+            (tilt, index, azimuth, lat, g) + dev,
+            (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc),
+             _output("df_B_ddev", jac_f, "m/s^2/rad", "d f_B / d deviations, row-major 3 x n"),
+             _output("dw_B_ddev", jac_w, "rad/s/rad", "d w_B / d deviations, row-major 3 x n")),
+            earth_rate))
+    return functions
