@@ -207,8 +207,10 @@ class ExpressionPrinter:
     """
 
     def __init__(self, literal: Callable[[str], str], constants: dict | None = None,
-                 name: Callable[[sp.Symbol], str] = lambda s: s.name):
+                 name: Callable[[sp.Symbol], str] = lambda s: s.name, explicit_precedence: bool = False):
         self.literal = literal
+        #: Parenthesise products inside sums (MISRA C 2012 rule 12.1); the parse tree is unchanged.
+        self.explicit_precedence = explicit_precedence
         self.constants = constants or {}
         self.name = name
         self.ops = OpCount()
@@ -244,6 +246,8 @@ class ExpressionPrinter:
         for i, term in enumerate(ordered):
             minus = term.could_extract_minus_sign()
             body, prec = self._print(-term if minus else term)
+            if self.explicit_precedence and prec == _MUL:
+                body, prec = f"({body})", _ATOM
             if i == 0:
                 if minus:
                     self.ops.neg += 1
@@ -289,5 +293,7 @@ class ExpressionPrinter:
             text = f"{text}/{below}"
         if sign:
             self.ops.neg += 1
+            if self.explicit_precedence and (len(parts) > 1 or denominator):
+                text = f"({text})"
             return sign + text, _MUL
         return text, _MUL if len(parts) > 1 or denominator else _ATOM

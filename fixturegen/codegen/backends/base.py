@@ -15,9 +15,11 @@ class Statements:
     sin: str
     cos: str
     local: str  # format of a local: "{name}" and "{value}"
+    explicit_precedence: bool = False
 
     def printer(self, model: CodeModel) -> ExpressionPrinter:
-        return ExpressionPrinter(self.literal.format, model.constants)
+        return ExpressionPrinter(self.literal.format, model.constants,
+                                 explicit_precedence=self.explicit_precedence)
 
     def core(self, model: CodeModel, printer: ExpressionPrinter) -> list[str]:
         """Angles, hoisted trig and temporaries, in dependency order."""

@@ -20,7 +20,8 @@ def c_parameter(argument: Argument, output: bool) -> str:
 @dataclass(frozen=True)
 class CBackend:
     folder: str = "c"
-    statements: Statements = Statements("FG_C({})", "FG_SIN", "FG_COS", "const fg_real {name} = {value};")
+    statements: Statements = Statements("FG_C({})", "FG_SIN", "FG_COS", "const fg_real {name} = {value};",
+                                       explicit_precedence=True)
 
     def parameters(self, spec: FunctionSpec) -> str:
         return ", ".join([c_parameter(a, False) for a in spec.inputs] + [c_parameter(a, True) for a in spec.outputs])

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..printer import CodeModel
 from ..spec import FunctionSpec
@@ -41,6 +43,10 @@ class CasadiBackend:
         files: dict[str, str | bytes] = {f"{self.folder}/{station}_casadi.py": source}
         namespace: dict = {}
         exec(compile(source, f"{station}_casadi.py", "exec"), namespace)  # the module just rendered
-        for name, function in namespace["functions"]().items():
-            files[f"{self.folder}/{station}_{name}.casadi"] = function.serialize().encode("ascii")
+        with tempfile.TemporaryDirectory() as folder:
+            for name, function in namespace["functions"]().items():
+                # Function.save's file format is the one Function.load reads (serialize()'s is not).
+                path = Path(folder) / f"{name}.casadi"
+                function.save(str(path))
+                files[f"{self.folder}/{station}_{name}.casadi"] = path.read_bytes()
         return files

@@ -66,14 +66,14 @@ void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg
     const fg_real t1 = c_q0*s_A;
     const fg_real t2 = s_A*s_q0;
     const fg_real t3 = c_A*c_q0;
-    C_N_X[0] = -s_A*s_tilt;
+    C_N_X[0] = -(s_A*s_tilt);
     C_N_X[1] = c_A*s_tilt;
     C_N_X[2] = -c_tilt;
-    C_N_X[3] = -c_tilt*t1 - t0;
-    C_N_X[4] = c_tilt*t3 - t2;
+    C_N_X[3] = -(c_tilt*t1) - t0;
+    C_N_X[4] = (c_tilt*t3) - t2;
     C_N_X[5] = c_q0*s_tilt;
-    C_N_X[6] = t3 - c_tilt*t2;
-    C_N_X[7] = c_tilt*t0 + t1;
+    C_N_X[6] = t3 - (c_tilt*t2);
+    C_N_X[7] = (c_tilt*t0) + t1;
     C_N_X[8] = s_q0*s_tilt;
 }
 
@@ -93,13 +93,13 @@ void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, co
     const fg_real t0 = s_tilt*g;
     const fg_real t1 = c_lat*s_A;
     const fg_real t2 = c_A*c_lat;
-    const fg_real t3 = -c_tilt*t1 - s_lat*s_tilt;
+    const fg_real t3 = -(c_tilt*t1) - (s_lat*s_tilt);
     f_B[0] = c_tilt*g;
-    f_B[1] = -c_q0*t0;
-    f_B[2] = -s_q0*t0;
-    w_B[0] = FG_C(7.2921150000000000e-5)*(c_tilt*s_lat - s_tilt*t1);
-    w_B[1] = FG_C(7.2921150000000000e-5)*(c_q0*t3 - s_q0*t2);
-    w_B[2] = FG_C(7.2921150000000000e-5)*(c_q0*t2 + s_q0*t3);
+    f_B[1] = -(c_q0*t0);
+    f_B[2] = -(s_q0*t0);
+    w_B[0] = FG_C(7.2921150000000000e-5)*((c_tilt*s_lat) - (s_tilt*t1));
+    w_B[1] = FG_C(7.2921150000000000e-5)*((c_q0*t3) - (s_q0*t2));
+    w_B[2] = FG_C(7.2921150000000000e-5)*((c_q0*t2) + (s_q0*t3));
 }
 
 /* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos). */
@@ -132,23 +132,23 @@ void flat_reference_jacobian(const fg_real tilt, const fg_real index, const fg_r
     const fg_real s_q0 = FG_SIN(q0);
     const fg_real c_q0 = FG_COS(q0);
     const fg_real t0 = s_tilt*g;
-    const fg_real t1 = -c_q0*t0;
+    const fg_real t1 = -(c_q0*t0);
     const fg_real t2 = s_q0*t0;
     const fg_real t3 = c_lat*s_A;
     const fg_real t4 = c_A*c_lat;
-    const fg_real t5 = -c_tilt*t3 - s_lat*s_tilt;
-    const fg_real t6 = FG_C(7.2921150000000000e-5)*(c_q0*t5 - s_q0*t4);
-    const fg_real t7 = c_q0*t4 + s_q0*t5;
+    const fg_real t5 = -(c_tilt*t3) - (s_lat*s_tilt);
+    const fg_real t6 = FG_C(7.2921150000000000e-5)*((c_q0*t5) - (s_q0*t4));
+    const fg_real t7 = (c_q0*t4) + (s_q0*t5);
     f_B[0] = c_tilt*g;
     f_B[1] = t1;
     f_B[2] = -t2;
-    w_B[0] = FG_C(7.2921150000000000e-5)*(c_tilt*s_lat - s_tilt*t3);
+    w_B[0] = FG_C(7.2921150000000000e-5)*((c_tilt*s_lat) - (s_tilt*t3));
     w_B[1] = t6;
     w_B[2] = FG_C(7.2921150000000000e-5)*t7;
     df_B_ddev[0] = FG_C(0.0);
     df_B_ddev[1] = t2;
     df_B_ddev[2] = t1;
     dw_B_ddev[0] = FG_C(0.0);
-    dw_B_ddev[1] = -FG_C(7.2921150000000000e-5)*t7;
+    dw_B_ddev[1] = -(FG_C(7.2921150000000000e-5)*t7);
     dw_B_ddev[2] = t6;
 }
