@@ -31,12 +31,18 @@ class PythonBackend:
         lines.append(f"shape = np.broadcast_shapes({', '.join(shapes)})")
         lines += [f"{name} = {argument.name}[..., {i}]" for name, argument, i in model.unpack]
         lines += self.statements.core(model, printer)
+        # Elements first, so that each is written contiguously; the returned arrays are views with
+        # the element axes last (np.moveaxis copies nothing).
         for a in spec.outputs:
-            lines.append(f"{a.name} = np.empty(shape + {a.python_shape})")
+            lines.append(f"{a.name} = np.empty({a.python_shape} + shape)")
         for a, i, expression in model.outputs:
             where = f"{i}" if a.shape[1] == 1 else f"{i // a.shape[1]}, {i % a.shape[1]}"
-            lines.append(f"{a.name}[..., {where}] = {printer.print(expression)}")
-        lines.append("return " + ", ".join(a.name for a in spec.outputs))
+            lines.append(f"{a.name}[{where}] = {printer.print(expression)}")
+        moved = []
+        for a in spec.outputs:
+            axes = "0, -1" if a.shape[1] == 1 else "(0, 1), (-2, -1)"
+            moved.append(f"np.moveaxis({a.name}, {axes})")
+        lines.append("return " + ", ".join(moved))
         return lines
 
     def files(self, context, render) -> dict[str, str]:

@@ -75,17 +75,17 @@ def correction(deviations):
     alpha = deviations[..., 0]
     s_alpha = np.sin(alpha)
     c_alpha = np.cos(alpha)
-    C_B_X = np.empty(shape + (3, 3))
-    C_B_X[..., 0, 0] = 1.0
-    C_B_X[..., 0, 1] = 0.0
-    C_B_X[..., 0, 2] = 0.0
-    C_B_X[..., 1, 0] = 0.0
-    C_B_X[..., 1, 1] = c_alpha
-    C_B_X[..., 1, 2] = -s_alpha
-    C_B_X[..., 2, 0] = 0.0
-    C_B_X[..., 2, 1] = s_alpha
-    C_B_X[..., 2, 2] = c_alpha
-    return C_B_X
+    C_B_X = np.empty((3, 3) + shape)
+    C_B_X[0, 0] = 1.0
+    C_B_X[0, 1] = 0.0
+    C_B_X[0, 2] = 0.0
+    C_B_X[1, 0] = 0.0
+    C_B_X[1, 1] = c_alpha
+    C_B_X[1, 2] = -s_alpha
+    C_B_X[2, 0] = 0.0
+    C_B_X[2, 1] = s_alpha
+    C_B_X[2, 2] = c_alpha
+    return np.moveaxis(C_B_X, (0, 1), (-2, -1))
 
 
 def dcm(tilt, index, A, deviations):
@@ -117,17 +117,17 @@ def dcm(tilt, index, A, deviations):
     t1 = c_q0*s_A
     t2 = s_A*s_q0
     t3 = c_A*c_q0
-    C_N_X = np.empty(shape + (3, 3))
-    C_N_X[..., 0, 0] = -s_A*s_tilt
-    C_N_X[..., 0, 1] = c_A*s_tilt
-    C_N_X[..., 0, 2] = -c_tilt
-    C_N_X[..., 1, 0] = -c_tilt*t1 - t0
-    C_N_X[..., 1, 1] = c_tilt*t3 - t2
-    C_N_X[..., 1, 2] = c_q0*s_tilt
-    C_N_X[..., 2, 0] = t3 - c_tilt*t2
-    C_N_X[..., 2, 1] = c_tilt*t0 + t1
-    C_N_X[..., 2, 2] = s_q0*s_tilt
-    return C_N_X
+    C_N_X = np.empty((3, 3) + shape)
+    C_N_X[0, 0] = -s_A*s_tilt
+    C_N_X[0, 1] = c_A*s_tilt
+    C_N_X[0, 2] = -c_tilt
+    C_N_X[1, 0] = -c_tilt*t1 - t0
+    C_N_X[1, 1] = c_tilt*t3 - t2
+    C_N_X[1, 2] = c_q0*s_tilt
+    C_N_X[2, 0] = t3 - c_tilt*t2
+    C_N_X[2, 1] = c_tilt*t0 + t1
+    C_N_X[2, 2] = s_q0*s_tilt
+    return np.moveaxis(C_N_X, (0, 1), (-2, -1))
 
 
 def reference(tilt, index, A, lat, g, deviations):
@@ -166,15 +166,15 @@ def reference(tilt, index, A, lat, g, deviations):
     t1 = c_lat*s_A
     t2 = c_A*c_lat
     t3 = -c_tilt*t1 - s_lat*s_tilt
-    f_B = np.empty(shape + (3,))
-    w_B = np.empty(shape + (3,))
-    f_B[..., 0] = c_tilt*g
-    f_B[..., 1] = -c_q0*t0
-    f_B[..., 2] = -s_q0*t0
-    w_B[..., 0] = 7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t1)
-    w_B[..., 1] = 7.2921150000000000e-5*(c_q0*t3 - s_q0*t2)
-    w_B[..., 2] = 7.2921150000000000e-5*(c_q0*t2 + s_q0*t3)
-    return f_B, w_B
+    f_B = np.empty((3,) + shape)
+    w_B = np.empty((3,) + shape)
+    f_B[0] = c_tilt*g
+    f_B[1] = -c_q0*t0
+    f_B[2] = -s_q0*t0
+    w_B[0] = 7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t1)
+    w_B[1] = 7.2921150000000000e-5*(c_q0*t3 - s_q0*t2)
+    w_B[2] = 7.2921150000000000e-5*(c_q0*t2 + s_q0*t3)
+    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
 
 
 def rate_axes(tilt, index, deviations):
@@ -197,15 +197,15 @@ def rate_axes(tilt, index, deviations):
     q0 = alpha + index
     s_q0 = np.sin(q0)
     c_q0 = np.cos(q0)
-    u_tilt = np.empty(shape + (3,))
-    u_index = np.empty(shape + (3,))
-    u_tilt[..., 0] = 0.0
-    u_tilt[..., 1] = -s_q0
-    u_tilt[..., 2] = c_q0
-    u_index[..., 0] = -1.0
-    u_index[..., 1] = 0.0
-    u_index[..., 2] = 0.0
-    return u_tilt, u_index
+    u_tilt = np.empty((3,) + shape)
+    u_index = np.empty((3,) + shape)
+    u_tilt[0] = 0.0
+    u_tilt[1] = -s_q0
+    u_tilt[2] = c_q0
+    u_index[0] = -1.0
+    u_index[1] = 0.0
+    u_index[2] = 0.0
+    return np.moveaxis(u_tilt, 0, -1), np.moveaxis(u_index, 0, -1)
 
 
 def reference_jacobian(tilt, index, A, lat, g, deviations):
@@ -250,20 +250,20 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     t5 = -c_tilt*t3 - s_lat*s_tilt
     t6 = 7.2921150000000000e-5*(c_q0*t5 - s_q0*t4)
     t7 = c_q0*t4 + s_q0*t5
-    f_B = np.empty(shape + (3,))
-    w_B = np.empty(shape + (3,))
-    df_B_ddev = np.empty(shape + (3,))
-    dw_B_ddev = np.empty(shape + (3,))
-    f_B[..., 0] = c_tilt*g
-    f_B[..., 1] = t1
-    f_B[..., 2] = -t2
-    w_B[..., 0] = 7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t3)
-    w_B[..., 1] = t6
-    w_B[..., 2] = 7.2921150000000000e-5*t7
-    df_B_ddev[..., 0] = 0.0
-    df_B_ddev[..., 1] = t2
-    df_B_ddev[..., 2] = t1
-    dw_B_ddev[..., 0] = 0.0
-    dw_B_ddev[..., 1] = -7.2921150000000000e-5*t7
-    dw_B_ddev[..., 2] = t6
-    return f_B, w_B, df_B_ddev, dw_B_ddev
+    f_B = np.empty((3,) + shape)
+    w_B = np.empty((3,) + shape)
+    df_B_ddev = np.empty((3,) + shape)
+    dw_B_ddev = np.empty((3,) + shape)
+    f_B[0] = c_tilt*g
+    f_B[1] = t1
+    f_B[2] = -t2
+    w_B[0] = 7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t3)
+    w_B[1] = t6
+    w_B[2] = 7.2921150000000000e-5*t7
+    df_B_ddev[0] = 0.0
+    df_B_ddev[1] = t2
+    df_B_ddev[2] = t1
+    dw_B_ddev[0] = 0.0
+    dw_B_ddev[1] = -7.2921150000000000e-5*t7
+    dw_B_ddev[2] = t6
+    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1), np.moveaxis(df_B_ddev, 0, -1), np.moveaxis(dw_B_ddev, 0, -1)

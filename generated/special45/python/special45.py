@@ -84,17 +84,17 @@ def correction(deviations):
     t2 = 7.0710678118654752e-1*c_q0
     t3 = c_alpha2*t2
     t4 = c_alpha2*t1
-    C_B_X = np.empty(shape + (3, 3))
-    C_B_X[..., 0, 0] = c_alpha2
-    C_B_X[..., 0, 1] = -t0
-    C_B_X[..., 0, 2] = t0
-    C_B_X[..., 1, 0] = c_q0*s_alpha2
-    C_B_X[..., 1, 1] = t1 + t3
-    C_B_X[..., 1, 2] = 7.0710678118654752e-1*s_q0 - t3
-    C_B_X[..., 2, 0] = -s_alpha2*s_q0
-    C_B_X[..., 2, 1] = 7.0710678118654752e-1*c_q0 - t4
-    C_B_X[..., 2, 2] = t2 + t4
-    return C_B_X
+    C_B_X = np.empty((3, 3) + shape)
+    C_B_X[0, 0] = c_alpha2
+    C_B_X[0, 1] = -t0
+    C_B_X[0, 2] = t0
+    C_B_X[1, 0] = c_q0*s_alpha2
+    C_B_X[1, 1] = t1 + t3
+    C_B_X[1, 2] = 7.0710678118654752e-1*s_q0 - t3
+    C_B_X[2, 0] = -s_alpha2*s_q0
+    C_B_X[2, 1] = 7.0710678118654752e-1*c_q0 - t4
+    C_B_X[2, 2] = t2 + t4
+    return np.moveaxis(C_B_X, (0, 1), (-2, -1))
 
 
 def dcm(tilt, index, A, deviations):
@@ -141,17 +141,17 @@ def dcm(tilt, index, A, deviations):
     t11 = -c_A*t7 - s_alpha2*t6
     t12 = c_index*s_tilt
     t13 = c_alpha2*c_tilt - s_index*t0
-    C_N_X = np.empty(shape + (3, 3))
-    C_N_X[..., 0, 0] = c_alpha2*t3 + s_A*t0
-    C_N_X[..., 0, 1] = c_alpha2*t6 - c_A*t0
-    C_N_X[..., 0, 2] = c_tilt*s_alpha2 + s_index*t7
-    C_N_X[..., 1, 0] = s_q0*t8 - c_q0*t9
-    C_N_X[..., 1, 1] = s_q0*t10 - c_q0*t11
-    C_N_X[..., 1, 2] = s_q0*t12 - c_q0*t13
-    C_N_X[..., 2, 0] = c_q0*t8 + s_q0*t9
-    C_N_X[..., 2, 1] = c_q0*t10 + s_q0*t11
-    C_N_X[..., 2, 2] = c_q0*t12 + s_q0*t13
-    return C_N_X
+    C_N_X = np.empty((3, 3) + shape)
+    C_N_X[0, 0] = c_alpha2*t3 + s_A*t0
+    C_N_X[0, 1] = c_alpha2*t6 - c_A*t0
+    C_N_X[0, 2] = c_tilt*s_alpha2 + s_index*t7
+    C_N_X[1, 0] = s_q0*t8 - c_q0*t9
+    C_N_X[1, 1] = s_q0*t10 - c_q0*t11
+    C_N_X[1, 2] = s_q0*t12 - c_q0*t13
+    C_N_X[2, 0] = c_q0*t8 + s_q0*t9
+    C_N_X[2, 1] = c_q0*t10 + s_q0*t11
+    C_N_X[2, 2] = c_q0*t12 + s_q0*t13
+    return np.moveaxis(C_N_X, (0, 1), (-2, -1))
 
 
 def reference(tilt, index, A, lat, g, deviations):
@@ -201,15 +201,15 @@ def reference(tilt, index, A, lat, g, deviations):
     t7 = c_index*t5 + s_index*t6
     t8 = c_index*t6 - s_index*t5
     t9 = c_alpha2*t4 - s_alpha2*t7
-    f_B = np.empty(shape + (3,))
-    w_B = np.empty(shape + (3,))
-    f_B[..., 0] = -g*(c_alpha2*t0 + c_tilt*s_alpha2)
-    f_B[..., 1] = -g*(s_q0*t1 - c_q0*t2)
-    f_B[..., 2] = -g*(c_q0*t1 + s_q0*t2)
-    w_B[..., 0] = 7.2921150000000000e-5*(c_alpha2*t7 + s_alpha2*t4)
-    w_B[..., 1] = 7.2921150000000000e-5*(s_q0*t8 - c_q0*t9)
-    w_B[..., 2] = 7.2921150000000000e-5*(c_q0*t8 + s_q0*t9)
-    return f_B, w_B
+    f_B = np.empty((3,) + shape)
+    w_B = np.empty((3,) + shape)
+    f_B[0] = -g*(c_alpha2*t0 + c_tilt*s_alpha2)
+    f_B[1] = -g*(s_q0*t1 - c_q0*t2)
+    f_B[2] = -g*(c_q0*t1 + s_q0*t2)
+    w_B[0] = 7.2921150000000000e-5*(c_alpha2*t7 + s_alpha2*t4)
+    w_B[1] = 7.2921150000000000e-5*(s_q0*t8 - c_q0*t9)
+    w_B[2] = 7.2921150000000000e-5*(c_q0*t8 + s_q0*t9)
+    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
 
 
 def rate_axes(tilt, index, deviations):
@@ -238,15 +238,15 @@ def rate_axes(tilt, index, deviations):
     s_q0 = np.sin(q0)
     c_q0 = np.cos(q0)
     t0 = c_index*s_alpha2
-    u_tilt = np.empty(shape + (3,))
-    u_index = np.empty(shape + (3,))
-    u_tilt[..., 0] = c_alpha2*c_index
-    u_tilt[..., 1] = c_q0*t0 - s_index*s_q0
-    u_tilt[..., 2] = -c_q0*s_index - s_q0*t0
-    u_index[..., 0] = s_alpha2
-    u_index[..., 1] = -c_alpha2*c_q0
-    u_index[..., 2] = c_alpha2*s_q0
-    return u_tilt, u_index
+    u_tilt = np.empty((3,) + shape)
+    u_index = np.empty((3,) + shape)
+    u_tilt[0] = c_alpha2*c_index
+    u_tilt[1] = c_q0*t0 - s_index*s_q0
+    u_tilt[2] = -c_q0*s_index - s_q0*t0
+    u_index[0] = s_alpha2
+    u_index[1] = -c_alpha2*c_q0
+    u_index[2] = c_alpha2*s_q0
+    return np.moveaxis(u_tilt, 0, -1), np.moveaxis(u_index, 0, -1)
 
 
 def reference_jacobian(tilt, index, A, lat, g, deviations):
@@ -306,26 +306,26 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     t15 = 7.2921150000000000e-5*(c_q0*t12 + s_q0*t13)
     t16 = -t1*g
     t17 = -7.2921150000000000e-5*t11
-    f_B = np.empty(shape + (3,))
-    w_B = np.empty(shape + (3,))
-    df_B_ddev = np.empty(shape + (3, 2))
-    dw_B_ddev = np.empty(shape + (3, 2))
-    f_B[..., 0] = t16
-    f_B[..., 1] = -t4*g
-    f_B[..., 2] = t5
-    w_B[..., 0] = 7.2921150000000000e-5*t11
-    w_B[..., 1] = -7.2921150000000000e-5*t14
-    w_B[..., 2] = t15
-    df_B_ddev[..., 0, 0] = -t3*g
-    df_B_ddev[..., 0, 1] = 0.0
-    df_B_ddev[..., 1, 0] = c_q0*t16
-    df_B_ddev[..., 1, 1] = t5
-    df_B_ddev[..., 2, 0] = -s_q0*t16
-    df_B_ddev[..., 2, 1] = t4*g
-    dw_B_ddev[..., 0, 0] = 7.2921150000000000e-5*t13
-    dw_B_ddev[..., 0, 1] = 0.0
-    dw_B_ddev[..., 1, 0] = -c_q0*t17
-    dw_B_ddev[..., 1, 1] = t15
-    dw_B_ddev[..., 2, 0] = s_q0*t17
-    dw_B_ddev[..., 2, 1] = 7.2921150000000000e-5*t14
-    return f_B, w_B, df_B_ddev, dw_B_ddev
+    f_B = np.empty((3,) + shape)
+    w_B = np.empty((3,) + shape)
+    df_B_ddev = np.empty((3, 2) + shape)
+    dw_B_ddev = np.empty((3, 2) + shape)
+    f_B[0] = t16
+    f_B[1] = -t4*g
+    f_B[2] = t5
+    w_B[0] = 7.2921150000000000e-5*t11
+    w_B[1] = -7.2921150000000000e-5*t14
+    w_B[2] = t15
+    df_B_ddev[0, 0] = -t3*g
+    df_B_ddev[0, 1] = 0.0
+    df_B_ddev[1, 0] = c_q0*t16
+    df_B_ddev[1, 1] = t5
+    df_B_ddev[2, 0] = -s_q0*t16
+    df_B_ddev[2, 1] = t4*g
+    dw_B_ddev[0, 0] = 7.2921150000000000e-5*t13
+    dw_B_ddev[0, 1] = 0.0
+    dw_B_ddev[1, 0] = -c_q0*t17
+    dw_B_ddev[1, 1] = t15
+    dw_B_ddev[2, 0] = s_q0*t17
+    dw_B_ddev[2, 1] = 7.2921150000000000e-5*t14
+    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1), np.moveaxis(df_B_ddev, (0, 1), (-2, -1)), np.moveaxis(dw_B_ddev, (0, 1), (-2, -1))

@@ -1,0 +1,335 @@
+"""Benchmark of special45's `reference` (f_B, w_B from 7 inputs): the generated C against other
+generators, compiled with the same flags and called the same way, in one run. Not a test.
+
+    PYTHONPATH=. python benchmarks/bench_codegen.py [--calls 10000000] [--repeats 5]
+
+Each implementation sits in its own translation unit behind `void impl(const double in[7],
+double out[6])` and is called through a function pointer over 1024 precomputed random inputs
+(tilt, index, A uniform over a turn, lat over +-90 deg, g 9.78..9.84, deviations within their
+declared +-1 deg); ns per call is the median of `--repeats` runs of `--calls` calls, runs
+interleaved across implementations. Needs: gcc, g++, symforce (pip, `bench` extra), casadi.
+Trig counts are the call sites of sin/cos/sincos in each object file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fixturegen.codegen import render_station  # noqa: E402
+from fixturegen.derive import OMEGA, derive_station  # noqa: E402
+from fixturegen.model import load_station  # noqa: E402
+from fixturegen.symbols import AZIMUTH, G, INDEX, LAT, TILT  # noqa: E402
+
+FLAGS = ["-O2"]
+STATION = ROOT / "fixtures" / "stations" / "special45.yaml"
+
+HANDWRITTEN = r"""
+#include <math.h>
+/* Straightforward: every rotation of the files' chains as a matrix, multiplied in order. */
+static void rot(char axis, double q, double r[3][3]) {
+    const double c = cos(q), s = sin(q);
+    int i, j;
+    for (i = 0; i < 3; ++i) for (j = 0; j < 3; ++j) r[i][j] = (i == j) ? 1.0 : 0.0;
+    if (axis == 'x') { r[1][1] = c; r[1][2] = s; r[2][1] = -s; r[2][2] = c; }
+    if (axis == 'y') { r[0][0] = c; r[0][2] = -s; r[2][0] = s; r[2][2] = c; }
+    if (axis == 'z') { r[0][0] = c; r[0][1] = s; r[1][0] = -s; r[1][1] = c; }
+}
+static void matmul(double a[3][3], double b[3][3], double out[3][3]) {
+    double t[3][3];
+    int i, j, k;
+    for (i = 0; i < 3; ++i) for (j = 0; j < 3; ++j) {
+        t[i][j] = 0.0;
+        for (k = 0; k < 3; ++k) t[i][j] += a[i][k] * b[k][j];
+    }
+    for (i = 0; i < 3; ++i) for (j = 0; j < 3; ++j) out[i][j] = t[i][j];
+}
+void impl_handwritten(const double in[7], double out[6]) {
+    const double pi4 = 0.78539816339744831;
+    double c[3][3], r[3][3];
+    int i;
+    rot('z', in[2], c);                       /* turntable: azimuth A */
+    rot('x', in[0], r); matmul(r, c, c);      /* tilt */
+    rot('z', in[1], r); matmul(r, c, c);      /* fixture: index */
+    rot('x', -pi4, r); matmul(r, c, c);       /* 45 deg setting */
+    rot('x', -pi4, r); matmul(r, c, c);       /* correction: undo the setting */
+    rot('z', -in[5], r); matmul(r, c, c);     /* plate angle error alpha2 */
+    rot('x', pi4, r); matmul(r, c, c);        /* back to the setting */
+    rot('x', in[6], r); matmul(r, c, c);      /* setting angle error alpha3 */
+    for (i = 0; i < 3; ++i) {
+        out[i] = -in[4] * c[i][2];
+        out[3 + i] = 7.292115e-5 * (c[i][0] * cos(in[3]) - c[i][2] * sin(in[3]));
+    }
+}
+"""
+
+HARNESS = r"""
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+typedef void (*impl_fn)(const double *, double *);
+%(declarations)s
+static const impl_fn impls[] = {%(names)s};
+#define N_IMPL (sizeof impls / sizeof impls[0])
+#define N_IN 1024
+static double inputs[N_IN][7];
+static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
+int main(int argc, char **argv) {
+    const long calls = atol(argv[1]);
+    const int repeats = atoi(argv[2]);
+    unsigned long state = 12345u;
+    double sink = 0.0;
+    for (int n = 0; n < N_IN; ++n) for (int k = 0; k < 7; ++k) {
+        state = state * 6364136223846793005UL + 1442695040888963407UL;
+        const double u = (double)(state >> 11) / 9007199254740992.0;
+        const double lo[7] = {-M_PI, -M_PI, -M_PI, -M_PI / 2, 9.78, -M_PI / 180, -M_PI / 180};
+        const double hi[7] = {M_PI, M_PI, M_PI, M_PI / 2, 9.84, M_PI / 180, M_PI / 180};
+        inputs[n][k] = lo[k] + u * (hi[k] - lo[k]);
+    }
+    /* agreement first: every implementation against the first (the generated one) */
+    for (unsigned i = 1; i < N_IMPL; ++i) for (int n = 0; n < N_IN; ++n) {
+        double a[6], b[6];
+        impls[0](inputs[n], a); impls[i](inputs[n], b);
+        for (int k = 0; k < 6; ++k) if (fabs(a[k] - b[k]) > 1e-12) { printf("MISMATCH %%u %%d %%g %%g\n", i, k, a[k], b[k]); return 1; }
+    }
+    for (unsigned i = 0; i < N_IMPL; ++i) {  /* warm-up: caches, branch predictors, clock */
+        double out[6];
+        for (long c = 0; c < calls; ++c) { impls[i](inputs[c & (N_IN - 1)], out); sink += out[c & 3]; }
+    }
+    for (int r = 0; r < repeats; ++r) for (unsigned i = 0; i < N_IMPL; ++i) {
+        double out[6];
+        const double t0 = now();
+        for (long c = 0; c < calls; ++c) { impls[i](inputs[c & (N_IN - 1)], out); sink += out[c & 3]; }
+        printf("%%u %%.3f\n", i, (now() - t0) / calls * 1e9);
+    }
+    fprintf(stderr, "%%g\n", sink);
+    return 0;
+}
+"""
+
+
+def compile_object(source: Path, compiler: str, extra=()) -> Path:
+    obj = source.with_suffix(".o")
+    subprocess.run([compiler, *FLAGS, *extra, "-c", str(source), "-o", str(obj)], check=True)
+    return obj
+
+
+def trig_calls(obj: Path, function: str | None = None) -> str:
+    """libm trig call sites in an object file, or in one of its functions."""
+    listing = subprocess.run(["objdump", "-dr", str(obj)], capture_output=True, text=True, check=True).stdout
+    if function is not None:
+        listing = re.search(rf"<{function}>:\n(.*?)(?:\n\n|\Z)", listing, re.S).group(1)
+    calls = re.findall(r"R_X86_64_PLT32\s+(sincos|sin|cos)\b", listing)
+    return ", ".join(f"{calls.count(n)} {n}" for n in ("sincos", "sin", "cos") if calls.count(n)) or "0"
+
+
+def generated_source(sd, build: Path) -> Path:
+    files = render_station(sd)
+    for name in ("special45.h", "special45.c"):
+        (build / name).write_bytes(files[f"c/{name}"])
+    source = build / "impl_generated.c"
+    source.write_text('#include "special45.c"\nvoid impl_generated(const double in[7], double out[6]) {\n'
+                      '    special45_reference(in[0], in[1], in[2], in[3], in[4], in + 5, out, out + 3);\n}\n')
+    return source
+
+
+def casadi_source(sd, build: Path) -> Path:
+    import casadi as ca
+
+    files = render_station(sd)
+    namespace: dict = {}
+    exec(files["casadi/special45_casadi.py"].decode(), namespace)
+    ours = namespace["functions"]()["reference"]
+    inputs = ours.sx_in()
+    # Same expressions under another name, so that it links beside the generated C.
+    function = ca.Function("casadi_reference", inputs, list(ours(*inputs)))
+    generator = ca.CodeGenerator("casadi_reference.c", {"with_header": False})
+    generator.add(function)
+    generator.generate(str(build) + "/")
+    sizes = (function.sz_arg(), function.sz_res(), function.sz_iw(), function.sz_w())
+    source = build / "impl_casadi.c"
+    source.write_text(
+        '#include "casadi_reference.c"\n'
+        "void impl_casadi(const double in[7], double out[6]) {\n"
+        f"    const double *arg[{max(sizes[0], 6)}] = {{in, in + 1, in + 2, in + 3, in + 4, in + 5}};\n"
+        f"    double *res[{max(sizes[1], 2)}] = {{out, out + 3}};\n"
+        f"    casadi_int iw[{max(sizes[2], 1)}]; double w[{max(sizes[3], 1)}];\n"
+        "    casadi_reference(arg, res, iw, w, 0);\n}\n")
+    return source
+
+
+def _chain_matrix(rx, ry, rz, tilt, index, azimuth, alpha2, alpha3, pi4):
+    rotations = {"x": rx, "y": ry, "z": rz}
+    chain = [("z", azimuth), ("x", tilt), ("z", index), ("x", -pi4), ("x", -pi4), ("z", -alpha2),
+             ("x", pi4), ("x", alpha3)]
+    matrix = None
+    for axis, angle in chain:
+        factor = rotations[axis](angle)
+        matrix = factor if matrix is None else factor * matrix
+    return matrix
+
+
+def symforce_source(build: Path) -> Path:
+    import symforce
+
+    symforce.set_symbolic_api("sympy")
+    symforce.set_log_level("error")
+    import symforce.symbolic as sf
+    from symforce.codegen import Codegen, CppConfig
+
+    def rx(q):
+        c, s = sf.cos(q), sf.sin(q)
+        return sf.Matrix33(1, 0, 0, 0, c, s, 0, -s, c)
+
+    def ry(q):
+        c, s = sf.cos(q), sf.sin(q)
+        return sf.Matrix33(c, 0, -s, 0, 1, 0, s, 0, c)
+
+    def rz(q):
+        c, s = sf.cos(q), sf.sin(q)
+        return sf.Matrix33(c, s, 0, -s, c, 0, 0, 0, 1)
+
+    def reference(tilt: sf.Scalar, index: sf.Scalar, A: sf.Scalar, lat: sf.Scalar, g: sf.Scalar,
+                  alpha2: sf.Scalar, alpha3: sf.Scalar) -> sf.Matrix61:
+        c = _chain_matrix(rx, ry, rz, tilt, index, A, alpha2, alpha3, sf.pi / 4)
+        f = -g * c * sf.V3(0, 0, 1)
+        w = sf.Rational(1458423, 20000000000) * c * sf.V3(sf.cos(lat), 0, -sf.sin(lat))
+        return sf.Matrix61(f[0], f[1], f[2], w[0], w[1], w[2])
+
+    # This module's annotations are strings (from __future__); SymForce needs the types themselves.
+    reference.__annotations__ = {**{n: sf.Scalar for n in ("tilt", "index", "A", "lat", "g", "alpha2", "alpha3")},
+                                 "return": sf.Matrix61}
+    Codegen.function(func=reference, config=CppConfig()).generate_function(
+        output_dir=str(build / "symforce"), skip_directory_nesting=True)
+    source = build / "impl_symforce.cc"
+    source.write_text('#include "symforce/reference.h"\nextern "C" void impl_symforce(const double *in, double *out) {\n'
+                      "    const Eigen::Matrix<double, 6, 1> r = sym::Reference<double>(in[0], in[1], in[2], in[3], in[4], in[5], in[6]);\n"
+                      "    for (int i = 0; i < 6; ++i) out[i] = r(i);\n}\n")
+    return source
+
+
+def sympy_source(sd, build: Path) -> tuple[Path, float]:
+    """SymPy's C99 printer after simplify and CSE of the derivation's closed-form f_B and w_B."""
+    from sympy.printing.c import C99CodePrinter
+
+    start = time.perf_counter()
+    values = [sp.simplify(e) for e in list(sd.f_B) + list(sd.w_B)]
+    temporaries, reduced = sp.cse(values)
+    seconds = time.perf_counter() - start
+    printer = C99CodePrinter()
+    names = ["tilt", "index", "A", "lat", "g", "alpha2", "alpha3"]
+    lines = [f"    const double {n} = in[{i}];" for i, n in enumerate(names)]
+    lines += [f"    const double {s} = {printer.doprint(e)};" for s, e in temporaries]
+    lines += [f"    out[{i}] = {printer.doprint(e)};" for i, e in enumerate(reduced)]
+    source = build / "impl_sympy.c"
+    # SymPy prints M_PI_4 and friends, which glibc declares only outside strict C99.
+    source.write_text("#define _DEFAULT_SOURCE\n#include <math.h>\nvoid impl_sympy(const double in[7], double out[6]) {\n"
+                      + "\n".join(lines) + "\n}\n")
+    return source, seconds
+
+
+def numpy_benchmark(sd, repeats: int, size: int = 1_000_000):
+    import importlib.util
+
+    files = render_station(sd)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "special45.py"
+        path.write_bytes(files["python/special45.py"])
+        spec = importlib.util.spec_from_file_location("special45_numpy", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    rng = np.random.default_rng(1)
+    tilt, index, azimuth = (rng.uniform(-np.pi, np.pi, size) for _ in range(3))
+    lat, g = rng.uniform(-np.pi / 2, np.pi / 2, size), rng.uniform(9.78, 9.84, size)
+    deviations = rng.uniform(-np.pi / 180, np.pi / 180, (size, 2))
+    symbols = [TILT, INDEX, AZIMUTH, LAT, G, *sd.deviation_symbols]
+    lambdified = sp.lambdify(symbols, [*sd.f_B, *sd.w_B], "numpy", cse=True)
+
+    def ours():
+        return module.reference(tilt, index, azimuth, lat, g, deviations)
+
+    def theirs():
+        return lambdified(tilt, index, azimuth, lat, g, deviations[:, 0], deviations[:, 1])
+
+    f, w = ours()
+    assert np.max(np.abs(np.stack(theirs(), axis=-1) - np.concatenate([f, w], axis=-1))) < 1e-12
+    times = {"generated numpy": [], "lambdify (cse=True)": []}
+    for _ in range(repeats):
+        for name, call in (("generated numpy", ours), ("lambdify (cse=True)", theirs)):
+            start = time.perf_counter()
+            call()
+            times[name].append((time.perf_counter() - start) / size * 1e9)
+    return {name: statistics.median(values) for name, values in times.items()}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=10_000_000)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--keep", metavar="DIR", help="copy the build folder (sources, objects) to DIR")
+    args = parser.parse_args()
+    import casadi
+
+    sd = derive_station(load_station(STATION))
+    with tempfile.TemporaryDirectory() as folder:
+        build = Path(folder)
+        (build / "impl_handwritten.c").write_text(HANDWRITTEN)
+        sympy_c, sympy_seconds = sympy_source(sd, build)
+        eigen = Path(casadi.__file__).parent / "include" / "eigen3"
+        sources = [("generated (fixturegen)", generated_source(sd, build), "gcc", ["-std=c99"]),
+                   ("hand-written (matrices)", build / "impl_handwritten.c", "gcc", ["-std=c99"]),
+                   ("CasADi codegen", casadi_source(sd, build), "gcc", ["-std=c99"]),
+                   ("SymForce C++", symforce_source(build), "g++", ["-std=c++17", f"-I{eigen}", f"-I{build}"]),
+                   ("SymPy simplify+CSE", sympy_c, "gcc", ["-std=c99"])]
+        objects = [(name, compile_object(src, cc, extra)) for name, src, cc, extra in sources]
+        symbols = ["impl_generated", "impl_handwritten", "impl_casadi", "impl_symforce", "impl_sympy"]
+        harness = build / "harness.c"
+        harness.write_text(HARNESS % {"declarations": "\n".join(f"void {s}(const double *, double *);" for s in symbols),
+                                      "names": ", ".join(symbols)})
+        exe = build / "bench"
+        subprocess.run(["g++", *FLAGS, "-x", "c", "-std=gnu99", str(harness), "-x", "none",
+                        *[str(o) for _, o in objects], "-o", str(exe), "-lm"], check=True)
+        if args.keep:
+            subprocess.run(["cp", "-r", str(build), args.keep], check=True)
+        run = subprocess.run([str(exe), str(args.calls), str(args.repeats)], capture_output=True, text=True)
+        if run.returncode:
+            print(run.stdout, run.stderr)
+            return 1
+        times: dict[int, list[float]] = {}
+        for line in run.stdout.split("\n"):
+            if line.strip():
+                index, ns = line.split()
+                times.setdefault(int(index), []).append(float(ns))
+        medians = [statistics.median(times[i]) for i in range(len(objects))]
+        baseline = medians[1]
+        print(f"special45 reference, gcc {FLAGS[0]}, {args.calls} calls, median of {args.repeats} "
+              f"(SymPy simplify took {sympy_seconds:.1f} s)")
+        print(f"| implementation | ns/call | ratio to hand-written | libm trig calls |")
+        print("|---|---|---|---|")
+        for (name, obj), ns in zip(objects, medians):
+            only = "special45_reference" if name.startswith("generated") else None
+            print(f"| {name} | {ns:.1f} | {ns / baseline:.2f} | {trig_calls(obj, only)} |")
+    numpy_times = numpy_benchmark(sd, args.repeats)
+    print()
+    print("| numpy, 1e6 elements | ns/element | ratio to lambdify |")
+    print("|---|---|---|")
+    for name, ns in numpy_times.items():
+        print(f"| {name} | {ns:.1f} | {ns / numpy_times['lambdify (cse=True)']:.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
