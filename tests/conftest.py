@@ -1,8 +1,13 @@
-"""Shared test helpers: paths of the shipped files, a runner for the CLI, and small plan and truth
-files written into a temporary directory."""
+"""Shared test helpers: paths of the shipped files, a runner for the CLI, small plan and truth files
+written into a temporary directory, and the code-generation session fixtures: each shipped station
+derived and rendered once, its generated C compiled once per build (double and float) for ctypes."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -15,6 +20,7 @@ STATIONS = ROOT / "fixtures" / "stations"
 PLANS = ROOT / "fixtures" / "plans"
 TRUTHS = ROOT / "fixtures" / "truth"
 FIXTURES = ROOT / "fixtures"
+sys.path.insert(0, str(Path(__file__).parent))
 
 
 @pytest.fixture
@@ -87,3 +93,57 @@ def noise_free_truth(tmp_path):
     def make(output="rates", encoders="true") -> Path:
         return write(tmp_path / f"truth_{output}_{encoders}.yaml", NOISE_FREE_TRUTH.format(output=output, encoders=encoders))
     return make
+
+
+STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
+                "-Wdouble-promotion", "-Wfloat-conversion"]
+CORTEX_M4 = ["-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-mthumb"]
+STATION_NAMES = ("flat", "special45")
+UPDATE_GOLDEN = os.environ.get("FIXTUREGEN_UPDATE_GOLDEN") == "1"
+
+
+@pytest.fixture(scope="session")
+def derivations():
+    from fixturegen.derive import derive_station
+    from fixturegen.model import load_station
+
+    return {name: derive_station(load_station(ROOT / "fixtures" / "stations" / f"{name}.yaml")) for name in STATION_NAMES}
+
+
+@pytest.fixture(scope="session")
+def rendered(derivations, tmp_path_factory):
+    """Each station's files, rendered now (not read from generated/) and written to a temp folder."""
+    from fixturegen.codegen import render_station, write_station
+
+    out = tmp_path_factory.mktemp("generated")
+    files = {}
+    for name, sd in derivations.items():
+        files[name] = render_station(sd)
+        write_station(out, name, files[name])
+    return out, files
+
+
+def run(command, **kwargs):
+    result = subprocess.run(command, capture_output=True, text=True, **kwargs)
+    assert result.returncode == 0, f"{' '.join(map(str, command))}\n{result.stdout}\n{result.stderr}"
+    return result
+
+
+@pytest.fixture(scope="session")
+def c_libraries(rendered, tmp_path_factory):
+    """{(station, precision): path of a shared library} of the generated C, compiled with the strict flags."""
+    out, _ = rendered
+    build = tmp_path_factory.mktemp("c-build")
+    libraries = {}
+    for name in STATION_NAMES:
+        for precision, defines in (("double", []), ("float", ["-DFIXTUREGEN_FLOAT"])):
+            library = build / f"lib{name}_{precision}.so"
+            run(["gcc", *STRICT_FLAGS, "-O2", "-fPIC", "-shared", *defines, str(out / name / "c" / f"{name}.c"),
+                 "-o", str(library), "-lm"])
+            libraries[name, precision] = library
+    return libraries
+
+
+def require_tool(tool: str, package: str):
+    if shutil.which(tool) is None:
+        pytest.skip(f"{tool} not installed (Debian package {package})")

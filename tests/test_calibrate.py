@@ -1,5 +1,7 @@
 """The estimator: sufficient statistics = stacked least squares, Cramer-Rao efficiency, apply."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -201,43 +203,37 @@ def test_calibration_json_and_report(tmp_path):
     assert (tmp_path / "residuals_gyroscope.png").stat().st_size > 10_000
 
 
-def test_cli_calibrate_end_to_end(tmp_path, monkeypatch):
-    """`fixturegen calibrate` against stand-ins for the plan/recording/segments modules (being written in
-    parallel): the command wires them to the estimator and writes calibration.json and the report."""
+def test_cli_simulate_then_calibrate_end_to_end(tmp_path):
+    """`fixturegen simulate` then `fixturegen calibrate` on a shipped plan and truth, as a user runs them:
+    calibration.json holds every coefficient within 4 sigma of the simulated truth, with hashes, and
+    the report has the Table-1 comparison, the identifiability and the joint estimation sections."""
     import json
-    import sys
-    import types
 
     from fixturegen.cli import main
 
-    functions = station_functions("special45")
-    plan_tests = short_plan("special45")
-
-    class Reference:
-        def __init__(self, derivation, compensated=True):
-            self.parameters = functions.parameters(compensated=compensated)
-
-    def cut(plan, recording, reference):
-        return simulate_segments(functions, plan_tests, typical_truth(accelerometer_lower=True), INDUSTRIAL_NOISE, FS_SAMPLES,
-                                 np.random.default_rng(12), used_parameters=reference.parameters)
-
-    stand_ins = {"fixturegen.plan": {"load_plan": lambda path: types.SimpleNamespace(
-                     station_path="fixtures/stations/special45.yaml")},
-                 "fixturegen.recording": {"read_recording": lambda path: None},
-                 "fixturegen.reference": {"ReferenceModel": Reference},
-                 "fixturegen.segments": {"segments": cut}}
-    for name, attributes in stand_ins.items():
-        module = types.ModuleType(name)
-        module.__dict__.update(attributes)
-        monkeypatch.setitem(sys.modules, name, module)
-    (tmp_path / "plan.yaml").write_text("plan")
-    (tmp_path / "recording.npz").write_bytes(b"recording")
-    out = tmp_path / "out"
-    status = main(["calibrate", str(tmp_path / "plan.yaml"), str(tmp_path / "recording.npz"), "--K2", "--G",
-                   "--accelerometer-K", "lower", "--estimate-deviations", "--out", str(out)])
+    root = Path(__file__).resolve().parents[1]
+    plan = root / "fixtures" / "plans" / "standard_special45.yaml"
+    sim, out = tmp_path / "sim", tmp_path / "out"
+    # White noise only: with bias instability the test means scatter more than white noise predicts.
+    text = (root / "fixtures" / "truth" / "paper_special45.yaml").read_text()
+    truth_file = tmp_path / "truth.yaml"
+    truth_file.write_text("\n".join(line for line in text.splitlines() if "bias_instability" not in line) + "\n")
+    assert main(["simulate", str(plan), "--truth", str(truth_file), "--out", str(sim), "--seed", "5"]) == 0
+    status = main(["calibrate", str(plan), str(sim / "recording.npz"), "--G", "--estimate-deviations",
+                   "--out", str(out)])
     assert status == 0
     document = json.loads((out / "calibration.json").read_text())
-    assert document["compensation"] is True and document["model"]["accelerometer_K"] == "lower"
-    assert len(document["hashes"]["recording"]) == 64 and document["joint"]["parameter_names"] == ["alpha2", "alpha3", "A"]
+    truth = json.loads((sim / "truth.json").read_text())["imu"]
+    assert document["compensation"] is True and document["model"]["gyroscope_G"] is True
+    assert len(document["hashes"]["recording"]) == 64
+    assert document["joint"]["parameter_names"] == ["alpha2", "alpha3", "A"]
+    for triad in ("accelerometer", "gyroscope"):
+        for key in ("bias", "K") + (("G",) if triad == "gyroscope" else ()):
+            estimate = np.array(document[triad][key])
+            sigma = np.array(document[triad]["sigma"][key])
+            true = np.array(truth[triad][key])
+            assert np.all(np.abs(estimate - true) <= 4 * sigma + 1e-15), (triad, key, (estimate - true) / sigma)
     report = (out / "report.md").read_text()
     assert "Original (uncompensated)" in report and "## Identifiability" in report and "## Joint estimation" in report
+
+
