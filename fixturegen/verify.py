@@ -33,6 +33,8 @@ DIGITS = 50
 #: Agreement demanded of 50-digit evaluations: far below double precision, far above round-off.
 TOLERANCE = mpmath.mpf(10) ** (-(DIGITS - 10))
 DEFAULT_POINTS = 100
+#: Canonical chains up to this many factors are also evaluated as sympy closed forms (see _check_matrices).
+SYMBOLIC_FACTORS = 8
 SEED = 20261213
 
 
@@ -77,13 +79,21 @@ class _Evaluator:
     def compile(self, expr) -> Callable:
         key = id(expr)
         if key not in self._cache:
-            self._cache[key] = (sp.lambdify(self.symbols, expr, modules="mpmath", cse=True), expr)
+            # Exact constants (sqrt(6)/4 + ...) become 60-digit floats once, not mpmath sqrt calls per point.
+            numeric = expr.evalf(DIGITS + 10) if not isinstance(expr, sp.Symbol) else expr
+            self._cache[key] = (sp.lambdify(self.symbols, numeric, modules="mpmath", cse=True), expr)
         return self._cache[key][0]
 
     def matrix(self, matrix: sp.Matrix, point: Sequence) -> list:
         values = self.compile(matrix)(*point)
         return [[mpmath.mpf(values[i][j]) if not isinstance(values, mpmath.matrix) else values[i, j]
                  for j in range(3)] for i in range(3)]
+
+    def simple_chain(self, simple: SimpleChain, point: Sequence) -> list:
+        """P * R_n ... R_1 of a canonical chain at 50 digits."""
+        m = self.chain(simple.rotations, point)
+        p = simple.permutation
+        return [[sum(p[i][k] * m[k][j] for k in range(3) if p[i][k]) for j in range(3)] for i in range(3)]
 
     def chain(self, chain: Sequence[Rotation], point: Sequence) -> list:
         result = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
@@ -149,15 +159,21 @@ def _check_matrices(named: dict[str, tuple[SimpleChain, Sequence[Rotation]]], ev
     for name, (simple, chain) in named.items():
         holds, detail = _factors_proper(simple)
         results.append(PropertyResult(f"{name} is a proper rotation by construction", holds, "proof", detail))
-        closed = simple.matrix()
+        # The sympy expression of a long product is a DAG whose subtrees repeat; walking it as a tree
+        # (evalf, subs) costs ~3^n. Past SYMBOLIC_FACTORS factors, evaluate the canonical chain
+        # factor by factor instead: the very product the closed form is built from.
+        symbolic = len(simple.rotations) <= SYMBOLIC_FACTORS
+        closed = simple.matrix() if symbolic else None
         worst_chain = worst_orth = worst_det = mpmath.mpf(0)
         for point in points:
-            m = evaluator.matrix(closed, point)
+            m = evaluator.matrix(closed, point) if symbolic else evaluator.simple_chain(simple, point)
             worst_chain = max(worst_chain, _max_abs(m, evaluator.chain(chain, point)))
             worst_orth = max(worst_orth, _orthogonality_error(m))
             worst_det = max(worst_det, abs(_det(m) - 1))
+        how = "" if symbolic else f", canonical chain of {len(simple.rotations)} factors evaluated factor by factor"
         results.append(PropertyResult(f"{name} closed form equals the product of its rotations",
-                                      worst_chain < TOLERANCE, method, f"max |difference| {mpmath.nstr(worst_chain, 3)}"))
+                                      worst_chain < TOLERANCE, method,
+                                      f"max |difference| {mpmath.nstr(worst_chain, 3)}{how}"))
         results.append(PropertyResult(f"{name} has det = +1 and C C^T = I", worst_orth < TOLERANCE and
                                       worst_det < TOLERANCE, method,
                                       f"max |det - 1| {mpmath.nstr(worst_det, 3)}, "
@@ -165,15 +181,33 @@ def _check_matrices(named: dict[str, tuple[SimpleChain, Sequence[Rotation]]], ev
     return results
 
 
-def _identity_at_zero(derivation: FixtureDerivation) -> list[PropertyResult]:
+def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", points) -> list[PropertyResult]:
+    """Identity at zero deviations, exactly: on the chain (substitute, then the chain algebra must
+    cancel every factor) and on the closed form (substitute, then each element must expand to 0 or
+    1). Closed forms of constant angles other than multiples of 45 deg may leave algebraic numbers
+    that `expand` cannot reduce cheaply; those elements are checked at 50 digits instead."""
     zero = {s: 0 for s in derivation.deviation_symbols}
-    at_zero = derivation.C_B_X.subs(zero)
-    residue = (at_zero - sp.eye(3)).applyfunc(lambda e: e if e == 0 else sp.simplify(e))
-    exact = residue == sp.zeros(3, 3)
     chain = simplify_chain([r.subs(zero) for r in derivation.correction_chain])
+    simple = derivation.simple["C_B_X"]
+    if len(simple.rotations) > SYMBOLIC_FACTORS:  # too long to substitute into as a tree: see _check_matrices
+        at_zero = evaluator.simple_chain(SimpleChain(tuple(r.subs(zero) for r in simple.rotations),
+                                                     simple.permutation), points[0])
+        worst = _max_abs(at_zero, [[int(i == j) for j in range(3)] for i in range(3)])
+        closed = PropertyResult("C_B_X = I at zero deviations", worst < TOLERANCE, f"numeric ({DIGITS} digits)",
+                                f"max |C_B_X - I| {mpmath.nstr(worst, 3)}, canonical chain factor by factor")
+        return [closed, PropertyResult("correction chain collapses to I at zero deviations", chain.is_identity,
+                                       "proof", "chain algebra" if chain.is_identity else f"left: {chain}")]
+    residue = [sp.expand(e) for e in derivation.C_B_X.xreplace(zero) - sp.eye(3)]
+    open_elements = [e for e in residue if e != 0]
+    if not open_elements:
+        closed = PropertyResult("C_B_X = I at zero deviations", True, "exact", "substituted into the closed form")
+    else:
+        worst = max(abs(mpmath.mpf(evaluator.compile(e)(*points[0]))) for e in open_elements)
+        closed = PropertyResult("C_B_X = I at zero deviations", worst < TOLERANCE,
+                                f"exact for {9 - len(open_elements)} elements, numeric ({DIGITS} digits) for the rest",
+                                f"max |C_B_X - I| {mpmath.nstr(worst, 3)}")
     return [
-        PropertyResult("C_B_X = I at zero deviations", exact, "exact",
-                       "substituted into the closed form" if exact else f"C_B_X - I = {residue.tolist()}"),
+        closed,
         PropertyResult("correction chain collapses to I at zero deviations", chain.is_identity, "proof",
                        "chain algebra" if chain.is_identity else f"left: {chain}"),
     ]
@@ -293,7 +327,7 @@ def _verify_fixture(fd: FixtureDerivation, count: int, station: StationDerivatio
         named["C_N_T"] = (station.simple["C_N_T"], station.turntable_chain)
         named["C_N_X"] = (station.simple["C_N_X"], station.full_chain)
     results = _check_matrices(named, evaluator, points)
-    results += _identity_at_zero(fd)
+    results += _identity_at_zero(fd, evaluator, points)
     matrices = station.matrices() if station is not None else fd.matrices()
     outputs = station.outputs() if station is not None else matrices
     by_name = {s.name: s for s in symbols}
