@@ -18,7 +18,7 @@ fg metrics fixtures/stations/special45.yaml --sweep alpha2=-1deg:1deg --sweep al
 fg generate
 fg check
 fg simulate fixtures/plans/standard_special45.yaml --truth fixtures/truth/paper_special45.yaml --out "$out/sim" --seed 1
-fg calibrate fixtures/plans/standard_special45.yaml "$out/sim/recording.npz" --out "$out/compensated"
-fg calibrate fixtures/plans/standard_special45.yaml "$out/sim/recording.npz" --no-compensation --out "$out/uncompensated"
+fg calibrate fixtures/plans/standard_special45.yaml "$out/sim/recording.npz" --G --out "$out/compensated"
+fg calibrate fixtures/plans/standard_special45.yaml "$out/sim/recording.npz" --G --no-compensation --out "$out/uncompensated"
 echo
 echo "demo done: see $out/ (fig6.png, compensated/report.md, uncompensated/report.md) and generated/"

@@ -252,6 +252,9 @@ class TriadSolution:
     theta: np.ndarray  # (3, 7) with the unestimated entries zero
     noise_density: np.ndarray  # (3,) the noise density the weights assume (given or estimated)
     noise_source: str  # 'given' | 'residual'
+    #: (3,) factor applied to each sensor axis's sigmas because its test means scatter more than white
+    #: noise explains (bias instability, unmodelled errors); 1 where they do not (see _scatter_scale).
+    sigma_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
 
     @property
     def sigma(self) -> np.ndarray:
@@ -407,7 +410,41 @@ def solve(statistics: Sequence[TestStatistics], model: CalibrationModel = Calibr
         solutions[triad] = TriadSolution(names, entries, values, covariance, theta, densities,
                                          "given" if noise is not None else "residual")
     residuals = [_test_residual(s, solutions) for s in statistics]
+    for triad in TRIADS:
+        _scatter_scale(solutions[triad], residuals, triad, model)
     return CalibrationResult(model, solutions, residuals, statistics)
+
+
+#: One-sided level of the chi-square test on the test means beyond which sigmas are scaled.
+SCATTER_LEVEL_Z = 2.326  # the 99 % point of the standard normal
+
+
+def _chi_square_quantile(dof: int, z: float = SCATTER_LEVEL_Z) -> float:
+    """Wilson-Hilferty approximation of the chi-square quantile (accurate to ~1 % for dof >= 3)."""
+    return dof * (1.0 - 2.0 / (9.0 * dof) + z * np.sqrt(2.0 / (9.0 * dof))) ** 3
+
+
+def _scatter_scale(solution: TriadSolution, residuals: list, triad: str, model: CalibrationModel) -> None:
+    """Scale a sensor axis's sigmas when its test means scatter significantly more than white noise.
+
+    White-noise weights give the Cramer-Rao sigma of the model, which is honest only if the noise is
+    white. Bias instability moves each test's mean by more than its white-noise sigma, and longer
+    dwells do not help (calibration-primer.md). The per-test mean residuals, normalised by their
+    white-noise sigma, are then chi-square with (tests - parameters) degrees of freedom; when their
+    sum exceeds the 99 % point, the axis's covariance is scaled by chi^2 / dof (the Birge ratio),
+    so that its sigmas include the observed scatter. Coefficients do not change.
+    """
+    for axis in range(3):
+        dof = len(residuals) - len(model.columns(triad, axis))
+        if dof < 3:
+            continue
+        chi2 = sum(float(r.mean[triad][axis] / r.mean_sigma[triad][axis]) ** 2 for r in residuals)
+        if chi2 > _chi_square_quantile(dof):
+            scale = np.sqrt(chi2 / dof)
+            solution.sigma_scale[axis] = scale
+            rows = [k for k, (i, _) in enumerate(solution.entries) if i == axis]
+            solution.covariance[rows, :] *= scale
+            solution.covariance[:, rows] *= scale
 
 
 def _block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:

@@ -58,6 +58,7 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
         solution = result.solutions[triad]
         document[triad] = {**values[triad], "sigma": sigmas[triad], "noise_density": solution.noise_density.tolist(),
                            "noise_source": solution.noise_source,
+                           "sigma_scale": solution.sigma_scale.tolist(),
                            "covariance": {"names": solution.names, "matrix": solution.covariance.tolist()}}
     document["hashes"] = dict(hashes)
     document["residuals"] = [{"test_id": r.test_id, "type": r.type, "axis": r.axis, "n": r.n,
@@ -152,6 +153,18 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
     return paths
 
 
+def _scatter_note(result) -> str:
+    """Say where the test means scatter more than white noise explains, and what was done about it."""
+    scaled = [f"{t} {AXES[a]} x{result.solutions[t].sigma_scale[a]:.2f}" for t in TRIADS for a in range(3)
+              if result.solutions[t].sigma_scale[a] > 1.0]
+    if not scaled:
+        return ("The test means scatter as white noise predicts (chi-square test at 99 %): the sigmas are the "
+                "white-noise (Cramer-Rao) sigmas of the model.")
+    return ("The test means scatter more than white noise predicts (chi-square test at 99 %; bias instability "
+            "or unmodelled errors), so these sigmas are scaled by the Birge ratio sqrt(chi^2/dof): "
+            + ", ".join(scaled) + ". Longer dwells do not reduce this part.")
+
+
 def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[str, str], compensation: bool,
                  comparison: CalibrationResult | None = None, identifiability=None, joint=None,
                  title: str = "Calibration report") -> Path:
@@ -174,7 +187,7 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
              + ", ".join(f"{v * 60:.4f}" for v in result.solutions["accelerometer"].noise_density)
              + " m/s/sqrt(h); gyro ARW "
              + ", ".join(f"{v / (np.pi / 180) * 60:.4f}" for v in result.solutions["gyroscope"].noise_density)
-             + " deg/sqrt(h).", "",
+             + " deg/sqrt(h).", "", _scatter_note(result), "",
              "## Mean absolute error of the test means (the paper's Table 1)", "", mae_table(variants), "",
              "Residual RMS over all samples: accelerometer "
              + ", ".join(f"{v / MICRO_G:.1f}" for v in rms["accelerometer"]) + " micro-g; gyro "

@@ -237,3 +237,36 @@ def test_cli_simulate_then_calibrate_end_to_end(tmp_path):
     assert "Original (uncompensated)" in report and "## Identifiability" in report and "## Joint estimation" in report
 
 
+
+
+def test_bias_instability_scales_the_sigmas_to_the_observed_scatter(tmp_path):
+    """With bias instability the test means scatter more than white noise predicts: the estimator
+    says so, scales the sigmas (coefficients unchanged), and the truth is then within 4 sigma,
+    where the white-noise sigmas alone would have claimed more precision than the data hold."""
+    import json
+
+    from fixturegen.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    plan = root / "fixtures" / "plans" / "standard_special45.yaml"
+    sim, out = tmp_path / "sim", tmp_path / "out"
+    assert main(["simulate", str(plan), "--truth", str(root / "fixtures" / "truth" / "paper_special45.yaml"),
+                 "--out", str(sim), "--seed", "1"]) == 0
+    assert main(["calibrate", str(plan), str(sim / "recording.npz"), "--G", "--out", str(out)]) == 0
+    document = json.loads((out / "calibration.json").read_text())
+    truth = json.loads((sim / "truth.json").read_text())["imu"]
+    scales = np.array(document["accelerometer"]["sigma_scale"])
+    assert np.all(scales >= 1.0) and scales.max() > 1.3
+    scaled, white = [], []
+    for triad in ("accelerometer", "gyroscope"):
+        scale = np.array(document[triad]["sigma_scale"])[:, None]
+        for key in ("bias", "K"):
+            error = np.array(document[triad][key]) - np.array(truth[triad][key])
+            sigma = np.array(document[triad]["sigma"][key]).reshape(error.shape)
+            scaled += list((error / sigma).ravel())
+            white += list((error / (sigma / (scale if key == "K" else scale[:, 0]))).ravel())
+    # Normalised errors: their RMS should be about 1 with honest sigmas (24 coefficients).
+    rms_scaled, rms_white = np.sqrt(np.mean(np.square(scaled))), np.sqrt(np.mean(np.square(white)))
+    assert max(np.abs(scaled)) <= 4.0
+    assert rms_white > 1.4 and 0.6 < rms_scaled < 1.4
+    assert "scaled by the Birge ratio" in (out / "report.md").read_text()
