@@ -136,7 +136,7 @@ def cmd_calibrate(args) -> int:
     from .identifiability import StationFunctions, analyse, bins_from_segments, estimate_jointly
     from .plan import load_plan
     from .recording import read_recording
-    from .report import file_hash, write_calibration_json, write_report
+    from .report import file_hash, summary_text, write_calibration_json, write_report
     from .segments import reference_models
     from .segments import segments as cut_segments
 
@@ -167,6 +167,7 @@ def cmd_calibrate(args) -> int:
     write_calibration_json(args.out / "calibration.json", result, hashes, compensation, joint)
     report = write_report(args.out, result, hashes, compensation, comparison=runs[not compensation][1],
                           identifiability=identifiability, joint=joint, title=f"Calibration: {station.name}")
+    print(summary_text(result))
     print(f"wrote {args.out / 'calibration.json'} and {report}")
     return EXIT_OK
 

@@ -108,6 +108,20 @@ def coefficient_table(result: CalibrationResult, truth: dict[str, np.ndarray] | 
     return "\n".join(lines)
 
 
+def summary_text(result: CalibrationResult) -> str:
+    """The coefficients as a terminal table in engineering units (what `fixturegen calibrate` prints)."""
+    lines = [f"{'triad':<14}{'coefficient':<12}{'estimate':>12}{'1-sigma':>10}  unit"]
+    for triad in TRIADS:
+        solution = result.solutions[triad]
+        for name, value, sigma in zip(solution.names, solution.values, solution.sigma):
+            factor, unit = engineering(triad, name)
+            lines.append(f"{triad:<14}{name:<12}{value / factor:>12.3f}{sigma / factor:>10.3f}  {unit}")
+    mae = result.mean_absolute_error()
+    lines.append("MAE of the test means: accelerometer " + ", ".join(f"{v / MICRO_G:.2f}" for v in mae["accelerometer"])
+                 + " micro-g; gyro " + ", ".join(f"{v / DEG_PER_HOUR:.4f}" for v in mae["gyroscope"]) + " deg/h")
+    return "\n".join(lines)
+
+
 def mae_table(results: dict[str, CalibrationResult]) -> str:
     """The paper's Table 1: mean absolute error of the test means, per sensor, per variant."""
     lines = ["| | " + " | ".join(f"Acc. {a.upper()} (micro-g)" for a in AXES) + " | "
