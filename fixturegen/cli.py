@@ -180,8 +180,15 @@ def _noise_of(result):
 def cmd_generate(args) -> int:
     from .codegen import generate, resolve_stations
 
-    for name, count in generate(resolve_stations(args.stations, args.fixtures), args.out):
+    from .codegen.calibrator import find_plans, unsupported
+    from .plan import load_plan
+
+    for name, count in generate(resolve_stations(args.stations, args.fixtures), args.out, args.fixtures):
         print(f"{args.out / name}: {count} files")
+    for path in find_plans(args.fixtures):
+        reason = unsupported(load_plan(path))
+        if reason:
+            print(f"{path}: no calibrator generated: {reason}")
     return EXIT_OK
 
 
@@ -190,7 +197,7 @@ def cmd_check(args) -> int:
     from .model import load_station
 
     paths = resolve_stations(args.stations, args.fixtures)
-    ok, lines = check(paths, args.out, points=args.points)
+    ok, lines = check(paths, args.out, points=args.points, plans_root=args.fixtures)
     print("\n".join(lines))
     if not args.stations:  # every station: a folder of none is stale too
         for orphan in orphan_folders(args.out, [load_station(p).name for p in paths]):

@@ -17,6 +17,7 @@ import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import jinja2
 import sympy as sp
@@ -26,6 +27,7 @@ from ..derive import OMEGA, StationDerivation, derive_station
 from ..errors import FixtureError, Location
 from ..model import find_stations, load_station
 from .backends import BACKENDS
+from .calibrator import calibrator_files, plans_of, unsupported
 from .printer import digits17, lower
 from .spec import station_functions
 
@@ -100,8 +102,12 @@ def _metadata(context: dict) -> str:
     return json.dumps(data, indent=2, sort_keys=False) + "\n"
 
 
-def render_station(sd: StationDerivation) -> dict[str, bytes]:
-    """Every generated file of a station: path relative to `out_dir/<station>/` -> bytes."""
+def render_station(sd: StationDerivation, plans: Sequence = ()) -> dict[str, bytes]:
+    """Every generated file of a station: path relative to `out_dir/<station>/` -> bytes.
+
+    `plans`: the plans of this station (calibrator.plans_of) whose calibrators to render too
+    (`calibrator/<plan>/`); plans that calibrator.unsupported rejects are left out.
+    """
     environment = _environment()
     context = station_context(sd)
 
@@ -112,6 +118,10 @@ def render_station(sd: StationDerivation) -> dict[str, bytes]:
     for backend in BACKENDS:
         for path, content in backend.files(context, render).items():
             files[path] = content.encode("utf-8") if isinstance(content, str) else content
+    for plan in plans:
+        if unsupported(plan) is None:
+            for path, content in calibrator_files(plan, {**context, "derivation": sd}, render).items():
+                files[path] = content.encode("utf-8")
     return dict(sorted(files.items()))
 
 
@@ -174,12 +184,16 @@ def write_station(out_dir: Path, station: str, files: dict[str, bytes]) -> None:
         shutil.rmtree(previous)
 
 
-def generate(stations: list[Path], out_dir: Path) -> list[tuple[str, int]]:
-    """Render every station first (nothing is written if any fails), then write each one."""
+def generate(stations: list[Path], out_dir: Path, plans_root: str | Path | None = "fixtures") -> list[tuple[str, int]]:
+    """Render every station first (nothing is written if any fails), then write each one.
+
+    With `plans_root`, every plan below it that names a station gets its calibrator too."""
     rendered = []
     for path in stations:
-        sd = derive_station(load_station(path))
-        rendered.append((sd.station.name, render_station(sd)))
+        station = load_station(path)
+        sd = derive_station(station)
+        plans = plans_of(station, plans_root) if plans_root is not None else []
+        rendered.append((sd.station.name, render_station(sd, plans)))
     for name, files in rendered:
         write_station(Path(out_dir), name, files)
     return [(name, len(files)) for name, files in rendered]
@@ -234,11 +248,11 @@ def _diff_summary(old: bytes, new: bytes, path: str, limit: int = 12) -> str:
     return "\n".join([f"{changed} line(s) differ", *shown] + ([f"... {more} more diff line(s)"] if more > 0 else []))
 
 
-def check_station(sd: StationDerivation, out_dir: Path, points: int = 100) -> CheckResult:
+def check_station(sd: StationDerivation, out_dir: Path, points: int = 100, plans: Sequence = ()) -> CheckResult:
     from ..verify import verify
 
     report = verify(sd, points=points)
-    files = render_station(sd)
+    files = render_station(sd, plans)
     folder = Path(out_dir) / sd.station.name
     result = CheckResult(sd.station.name, report.holds, report.text())
     on_disk = {p.relative_to(folder).as_posix() for p in folder.rglob("*")
@@ -252,11 +266,14 @@ def check_station(sd: StationDerivation, out_dir: Path, points: int = 100) -> Ch
     return result
 
 
-def check(stations: list[Path], out_dir: Path, points: int = 100) -> tuple[bool, list[str]]:
-    """Check every station; with every station of the project, also flag folders of no station."""
+def check(stations: list[Path], out_dir: Path, points: int = 100,
+          plans_root: str | Path | None = "fixtures") -> tuple[bool, list[str]]:
+    """Check every station (and the calibrators of its plans below `plans_root`)."""
     lines, ok, names = [], True, set()
     for path in stations:
-        result = check_station(derive_station(load_station(path)), out_dir, points)
+        station = load_station(path)
+        plans = plans_of(station, plans_root) if plans_root is not None else []
+        result = check_station(derive_station(station), out_dir, points, plans)
         names.add(result.station)
         ok &= result.ok
         lines.append(result.text())
