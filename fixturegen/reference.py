@@ -9,27 +9,77 @@ angles, with the site and azimuth fixed and the deviations chosen by the caller:
 
 All outputs are in the INS frame: the fixture's body frame X, turned by the mounting rotation C_X^S
 when the INS sits turned on the fixture (plan mountings). SI units throughout.
+
+The numbers come from the station's *generated* numpy functions (`generated/<station>/python/`,
+imported by path, no sympy at evaluation time; `FIXTUREGEN_GENERATED` points elsewhere): a missing
+or stale file (its header's source hash is not the station's) is an error that says to run
+`fixturegen generate`. `functions="lambdify"` evaluates the derivation's expressions through sympy's
+lambdify instead (what the tests compare against); a plan mounting on a fixture other than the
+station's own has no generated code and always uses lambdify.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import os
+import re
+from pathlib import Path
+from types import ModuleType
 from typing import Callable, Mapping
 
 import numpy as np
 import sympy as sp
 
 from .derive import StationDerivation
+from .errors import FixtureError, Location
 
-#: Outputs of the compiled functions, in order, with their shapes.
+#: Outputs of the lambdified function, in order, with their shapes.
 _OUTPUTS = (("f_B", (3,)), ("w_B", (3,)), ("rate_tilt", (3,)), ("rate_index", (3,)), ("C_N_X", (3, 3)))
+#: Where `fixturegen generate` writes (override with FIXTUREGEN_GENERATED).
+GENERATED_DIR = Path(__file__).resolve().parents[1] / "generated"
+_HASH = re.compile(r"SHA-256 over their bytes in this order: ([0-9a-f]{64})")
+_MODULES: dict[tuple[str, str], ModuleType] = {}
+
+
+def generated_dir() -> Path:
+    return Path(os.environ.get("FIXTUREGEN_GENERATED", GENERATED_DIR))
+
+
+def generated_module(derivation: StationDerivation) -> ModuleType:
+    """The station's generated numpy module (`generated/<station>/python/<station>.py`), imported by path.
+
+    Raises FixtureError -- run `fixturegen generate` -- when it is missing, or when it was generated from
+    station files other than these (the SHA-256 in its header differs from the station's source hash).
+    """
+    station = derivation.station
+    path = generated_dir() / station.name / "python" / f"{station.name}.py"
+    hint = "run `fixturegen generate` (and commit generated/)"
+    if not path.is_file():
+        raise FixtureError(Location(str(path)), f"no generated numpy functions of station {station.name!r}", hint)
+    found = _HASH.search(path.read_text(encoding="utf-8")[:4000])
+    wanted = station.source_hash()
+    if found is None or found.group(1) != wanted:
+        raise FixtureError(Location(str(path)), f"the generated functions of station {station.name!r} are stale: made "
+                           f"from sources {found.group(1)[:12] if found else '(no hash)'}..., the station's sources are "
+                           f"{wanted[:12]}...", hint)
+    key = (str(path), wanted)
+    if key not in _MODULES:
+        spec = importlib.util.spec_from_file_location(f"fixturegen_generated_{station.name}_{wanted[:12]}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        names = tuple(s.name for s in derivation.deviation_symbols)
+        if tuple(module.DEVIATIONS) != names:
+            raise FixtureError(Location(str(path)), f"generated deviations {module.DEVIATIONS} differ from the "
+                               f"station's {names}", hint)
+        _MODULES[key] = module
+    return _MODULES[key]
 
 
 def _lambdified(derivation: StationDerivation) -> Callable[..., list]:
-    """numpy function of (tilt, index, A, lat, g, *deviations) returning the 21 output elements.
-
-    This is the one place to swap in generated code: any callable with the same inputs and the same
-    flat output order will do. Compiled once per derivation and kept on it (derivations are not
-    hashable, so no lru_cache).
+    """numpy function of (tilt, index, A, lat, g, *deviations) returning the 21 output elements, by sympy's
+    lambdify: the reference the generated functions are tested against, and what a mounting on a fixture
+    other than the station's own uses (no code is generated for it). Compiled once per derivation and
+    kept on it (derivations are not hashable, so no lru_cache).
     """
     cached = derivation.__dict__.get("_reference_function")
     if cached is None:
@@ -38,6 +88,12 @@ def _lambdified(derivation: StationDerivation) -> Callable[..., list]:
         cached = sp.lambdify(derivation.inputs, exprs, modules="numpy", cse=True)
         derivation.__dict__["_reference_function"] = cached
     return cached
+
+
+def _own_fixture(derivation: StationDerivation) -> bool:
+    """Whether the derivation's fixture is the station file's own (plan mountings may swap in another)."""
+    fixture = derivation.station.fixture
+    return Path(fixture.path).resolve() in {Path(p).resolve() for p in derivation.station.sources}
 
 
 def _deviation_values(derivation: StationDerivation, deviations: Mapping | None) -> list[float]:
@@ -58,7 +114,8 @@ class ReferenceModel:
     """Reference specific force, earth rate, table rate and attitude of a station, over arrays of angles."""
 
     def __init__(self, station_derivation: StationDerivation, deviations: Mapping | None = None,
-                 azimuth: float | None = None, mounting_rotation: np.ndarray | None = None):
+                 azimuth: float | None = None, mounting_rotation: np.ndarray | None = None,
+                 functions: str = "generated"):
         self.derivation = station_derivation
         nominal = station_derivation.nominal_values()
         symbols = station_derivation.inputs
@@ -68,13 +125,47 @@ class ReferenceModel:
         self.deviation_values = _deviation_values(station_derivation, deviations)
         self.deviations = {s.name: v for s, v in zip(station_derivation.deviation_symbols, self.deviation_values)}
         self.mounting_rotation = None if mounting_rotation is None else np.asarray(mounting_rotation, dtype=float)
-        self._function = _lambdified(station_derivation)
+        if functions not in ("generated", "lambdify"):
+            raise ValueError(f"functions must be 'generated' or 'lambdify', got {functions!r}")
+        if functions == "generated" and not _own_fixture(station_derivation):
+            functions = "lambdify"  # a mounting's other fixture: no generated code exists for it
+        self.functions = functions
+        self._module = generated_module(station_derivation) if functions == "generated" else None
+        self._function = _lambdified(station_derivation) if functions == "lambdify" else None
 
-    def _evaluate(self, tilt, index) -> dict[str, np.ndarray]:
+    def _evaluate(self, tilt, index, parts=("reference", "rate_axes", "dcm")) -> dict[str, np.ndarray]:
         tilt = np.atleast_1d(np.asarray(tilt, dtype=float))
         index = np.atleast_1d(np.asarray(index, dtype=float))
         tilt, index = np.broadcast_arrays(tilt, index)
         n = tilt.shape[0]
+        if n > 1 and tilt[0] == tilt[-1] and index[0] == index[-1] and (tilt == tilt[0]).all() and (index == index[0]).all():
+            # A static test at commanded angles: one evaluation, repeated (the same numbers per element).
+            one = self._evaluate(tilt[:1], index[:1], parts)
+            return {name: np.repeat(value, n, axis=0) for name, value in one.items()}
+        if self._module is not None:
+            out = self._generated(tilt, index, parts)
+        else:
+            out = self._lambdify(tilt, index, n)
+        if self.mounting_rotation is not None:
+            R = self.mounting_rotation
+            for name in ("f_B", "w_B", "rate_tilt", "rate_index"):
+                if name in out:
+                    out[name] = out[name] @ R.T
+            if "C_N_X" in out:
+                out["C_N_X"] = R @ out["C_N_X"]
+        return out
+
+    def _generated(self, tilt, index, parts) -> dict[str, np.ndarray]:
+        module, deviations, out = self._module, np.asarray(self.deviation_values, dtype=float), {}
+        if "reference" in parts:
+            out["f_B"], out["w_B"] = module.reference(tilt, index, self.azimuth, self.latitude, self.gravity, deviations)
+        if "rate_axes" in parts:
+            out["rate_tilt"], out["rate_index"] = module.rate_axes(tilt, index, deviations)
+        if "dcm" in parts:
+            out["C_N_X"] = module.dcm(tilt, index, self.azimuth, deviations)
+        return out
+
+    def _lambdify(self, tilt, index, n) -> dict[str, np.ndarray]:
         flat = self._function(tilt, index, self.azimuth, self.latitude, self.gravity, *self.deviation_values)
         # Elements that do not depend on the angles come back as scalars: broadcast them to n.
         columns = np.empty((n, len(flat)))
@@ -85,16 +176,11 @@ class ReferenceModel:
             size = int(np.prod(shape))
             out[name] = columns[:, start:start + size].reshape((n,) + shape)
             start += size
-        if self.mounting_rotation is not None:
-            R = self.mounting_rotation
-            for name in ("f_B", "w_B", "rate_tilt", "rate_index"):
-                out[name] = out[name] @ R.T
-            out["C_N_X"] = R @ out["C_N_X"]
         return out
 
     def static(self, tilt, index) -> tuple[np.ndarray, np.ndarray]:
         """Specific force (n, 3) m/s^2 and earth rate (n, 3) rad/s in the INS frame at rest."""
-        out = self._evaluate(tilt, index)
+        out = self._evaluate(tilt, index, ("reference",))
         return out["f_B"], out["w_B"]
 
     def rates(self, tilt, index, tilt_rate, index_rate) -> np.ndarray:
@@ -102,21 +188,21 @@ class ReferenceModel:
 
         The gyros sense this plus the earth rate of `static`; rates are rad/s, scalars or arrays.
         """
-        out = self._evaluate(tilt, index)
+        out = self._evaluate(tilt, index, ("rate_axes",))
         tilt_rate = np.reshape(np.asarray(tilt_rate, dtype=float), (-1, 1))
         index_rate = np.reshape(np.asarray(index_rate, dtype=float), (-1, 1))
         return tilt_rate * out["rate_tilt"] + index_rate * out["rate_index"]
 
     def motion(self, tilt, index, tilt_rate, index_rate) -> tuple[np.ndarray, np.ndarray]:
         """(f, w) with w the total angular rate, earth + table: what an ideal INS senses while turning."""
-        out = self._evaluate(tilt, index)
+        out = self._evaluate(tilt, index, ("reference", "rate_axes"))
         tilt_rate = np.reshape(np.asarray(tilt_rate, dtype=float), (-1, 1))
         index_rate = np.reshape(np.asarray(index_rate, dtype=float), (-1, 1))
         return out["f_B"], out["w_B"] + tilt_rate * out["rate_tilt"] + index_rate * out["rate_index"]
 
     def dcm(self, tilt, index) -> np.ndarray:
         """C_N^X (n, 3, 3): from NED to the INS frame."""
-        return self._evaluate(tilt, index)["C_N_X"]
+        return self._evaluate(tilt, index, ("dcm",))["C_N_X"]
 
 
 __all__ = ["ReferenceModel"]

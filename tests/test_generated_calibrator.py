@@ -1,0 +1,222 @@
+"""The generated calibrator (numpy and C) against `fixturegen calibrate`, and ReferenceModel on the
+generated numpy functions against sympy's lambdify.
+
+The recordings are short simulations of a small plan (conftest.SMALL_PLAN: 5 tests, ~2100 samples);
+its calibrator is rendered into a temp folder exactly as `fixturegen generate` renders the shipped
+plans' ones. Coefficients must agree to 1e-9 relative, element by element.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import calibrator_driver as driver
+from conftest import CORTEX_M4, PLANS, ROOT, SMALL_PLAN, STRICT_FLAGS, TRUTHS, write
+from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate
+from fixturegen.codegen import render_station, write_station
+from fixturegen.errors import FixtureError
+from fixturegen.plan import load_plan
+from fixturegen.recording import read_recording, write_recording
+from fixturegen.reference import ReferenceModel
+from fixturegen.segments import reference_models, segments
+from fixturegen.simulate import load_truth, simulate
+
+RTOL = 1e-9
+MODELS = [CalibrationModel(), CalibrationModel(accelerometer_K2=True, gyroscope_G=True),
+          CalibrationModel(accelerometer_K="lower", gyroscope_K="lower", gyroscope_G=True)]
+
+
+def load_module(path, name):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The small plan, its generated files (station + calibrator), the C library, two recordings."""
+    tmp = tmp_path_factory.mktemp("generated-calibrator")
+    plan = load_plan(write(tmp / "small.yaml", SMALL_PLAN))
+    sd = plan.derivation()
+    write_station(tmp / "generated", sd.station.name, render_station(sd, [plan]))
+    station_dir = tmp / "generated" / sd.station.name
+    module = load_module(station_dir / "calibrator" / "small" / "small_calibrator.py", "small_calibrator")
+    library = driver.build(station_dir, "small", tmp)
+    recordings = {}
+    text = (TRUTHS / "paper_special45.yaml").read_text()
+    for name, edit in (("rates_encoders", text),
+                       ("increments_commanded", text.replace("output: rates", "output: increments")
+                        .replace("encoders: true", "encoders: false"))):
+        truth = load_truth(write(tmp / f"truth_{name}.yaml", edit))
+        path = tmp / f"{name}.npz"
+        write_recording(path, simulate(plan, truth, 7))
+        recordings[name] = path
+    return {"plan": plan, "module": module, "library": library, "recordings": recordings, "dir": station_dir,
+            "tmp": tmp}
+
+
+def assert_same(got, want, what):
+    """Elementwise relative agreement on the estimated entries (unestimated ones are zero in both)."""
+    got, want = np.asarray(got), np.asarray(want)
+    assert np.array_equal(got == 0, want == 0), what
+    estimated = want != 0
+    relative = np.abs(got[estimated] - want[estimated]) / np.abs(want[estimated])
+    assert relative.max() <= RTOL, f"{what}: max relative difference {relative.max():.2e}"
+
+
+@pytest.mark.parametrize("recording", ["rates_encoders", "increments_commanded"])
+@pytest.mark.parametrize("compensated", [True, False], ids=["compensated", "uncompensated"])
+def test_python_and_c_calibrators_reproduce_the_estimator(small, recording, compensated):
+    plan, path = small["plan"], small["recordings"][recording]
+    rec = read_recording(path, plan)
+    tests = segments(plan, rec, reference_models(plan, "measured" if compensated else "zero"))
+    test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
+    options = (0 if compensated else driver.NO_COMPENSATION) | (driver.INCREMENTS if rec.from_increments else 0)
+    for model in MODELS:
+        want = calibrate(tests, model)
+        python = small["module"].calibrate_npz(path, compensated=compensated, **model.to_dict())
+        status, theta, sigma, density = driver.run(small["library"], test_index, rec.acc, rec.gyr, rec.tilt, rec.index,
+                                                   options, rec.dt, driver.model_bits(model))
+        assert status == 0
+        for t, triad in enumerate(TRIADS):
+            solution = want.solutions[triad]
+            assert_same(python[triad]["theta"], solution.theta, f"python {triad} {model}")
+            assert_same(theta[t], solution.theta, f"C {triad} {model}")
+            # Noise and sigma: the same estimate (fixturegen weighs by each test's measured rate).
+            np.testing.assert_allclose(density[t], solution.noise_density, rtol=1e-6)
+            np.testing.assert_allclose(python[triad]["noise_density"], solution.noise_density, rtol=1e-6)
+            sigma_want = np.zeros((3, 7))
+            for (i, j), s in zip(solution.entries, solution.sigma):
+                sigma_want[i, j] = s
+            np.testing.assert_allclose(sigma[t], sigma_want, rtol=1e-6)
+
+
+def test_c_calibrator_at_commanded_angles_matches_python_calibrator(small):
+    """The C's own commanded angles (add_sample_commanded) equal the numpy module's."""
+    plan, path = small["plan"], small["recordings"]["rates_encoders"]
+    rec = read_recording(path, plan)
+    test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
+    python = small["module"].calibrate(rec.test_id, rec.acc, rec.gyr, time=rec.time)
+    status, theta, _, _ = driver.run(small["library"], test_index, rec.acc, rec.gyr, sample_period=rec.dt)
+    assert status == 0
+    for t, triad in enumerate(TRIADS):
+        assert_same(theta[t], python[triad]["theta"], triad)
+
+
+def test_cli_calibrate_gives_the_same_coefficients(small, run_cli):
+    """`fixturegen calibrate`'s calibration.json against the generated numpy calibrator."""
+    path, out = small["recordings"]["rates_encoders"], small["tmp"] / "cli"
+    status, _, err = run_cli("calibrate", small["plan"].path, path, "--out", out, "--G")
+    assert status == 0, err
+    written = json.loads((out / "calibration.json").read_text())
+    python = small["module"].calibrate_npz(path, gyroscope_G=True)
+    acc, gyr = python["accelerometer"]["theta"], python["gyroscope"]["theta"]
+    assert_same(acc[:, 0], written["accelerometer"]["bias"], "accelerometer bias")
+    assert_same(acc[:, 1:4], written["accelerometer"]["K"], "accelerometer K")
+    assert_same(gyr[:, 0], written["gyroscope"]["bias"], "gyro bias")
+    assert_same(gyr[:, 1:4], written["gyroscope"]["K"], "gyro K")
+    assert_same(gyr[:, 4:7], written["gyroscope"]["G"], "gyro G")
+
+
+def test_c_calibrator_reports_errors(small):
+    plan, rec = small["plan"], read_recording(small["recordings"]["rates_encoders"], small["plan"])
+    rows = rec.test_id == plan.test_ids[0]  # one static test: nothing but the biases is observable
+    status, *_ = driver.run(small["library"], np.zeros(rows.sum()), rec.acc[rows], rec.gyr[rows])
+    assert status == -3  # SMALL_CALIBRATOR_ERROR_NOT_OBSERVABLE
+    status, *_ = driver.run(small["library"], np.full(3, 99), rec.acc[:3], rec.gyr[:3])
+    assert status == -1  # SMALL_CALIBRATOR_ERROR_TEST_INDEX
+    acc = rec.acc.copy()
+    acc[5] = np.nan  # skipped, but keeps its position: the same as fixturegen's exclusion of the row
+    test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
+    status, theta, _, _ = driver.run(small["library"], test_index, acc, rec.gyr, rec.tilt, rec.index, 0, rec.dt)
+    python = small["module"].calibrate(rec.test_id, acc, rec.gyr, rec.tilt, rec.index, rec.time)
+    assert status == 0
+    assert_same(theta[0], python["accelerometer"]["theta"], "with a NaN row")
+
+
+def test_generated_c_compiles_with_strict_flags_and_runs_under_ubsan(small, tmp_path):
+    folder = ROOT / "generated"
+    sources = sorted(folder.glob("*/calibrator/*/*_calibrator.c"))
+    assert {p.parent.name for p in sources} == {p.stem for p in PLANS.glob("*.yaml")}
+    for source in sources:
+        station = source.parents[2]
+        include = ["-I", str(source.parent), "-I", str(station / "c")]
+        for compiler, extra in (("gcc", []), ("arm-none-eabi-gcc", CORTEX_M4)):
+            if shutil.which(compiler) is None:
+                pytest.skip(f"{compiler} not installed")
+            subprocess.run([compiler, *STRICT_FLAGS, "-O2", *extra, *include, "-c", str(source), "-o",
+                            str(tmp_path / "calibrator.o")], check=True, capture_output=True)
+        failed = subprocess.run(["gcc", *STRICT_FLAGS, "-DFIXTUREGEN_FLOAT", *include, "-c", str(source), "-o",
+                                 str(tmp_path / "float.o")], capture_output=True, text=True)
+        assert failed.returncode != 0 and "double only" in failed.stderr
+    library = driver.build(small["dir"], "small", tmp_path, flags=("-O1", "-g", "-fsanitize=undefined",
+                                                                   "-fno-sanitize-recover=all"))
+    plan, rec = small["plan"], read_recording(small["recordings"]["increments_commanded"], small["plan"])
+    test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
+    status, *_ = driver.run(library, test_index, rec.acc, rec.gyr, options=driver.INCREMENTS, sample_period=rec.dt)
+    assert status == 0
+
+
+def test_generated_python_calibrator_needs_neither_sympy_nor_fixturegen():
+    module = ROOT / "generated" / "special45" / "calibrator" / "standard_special45" / "standard_special45_calibrator.py"
+    code = f"""
+import sys, importlib.util
+sys.modules["sympy"] = None
+sys.modules["fixturegen"] = None
+spec = importlib.util.spec_from_file_location("cal", {str(module)!r})
+cal = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(cal)
+c = cal.Calibrator()
+f, w = cal.reference(0.1, 0.2, cal.AZIMUTH_RAD, cal.LATITUDE_RAD, cal.GRAVITY_M_S2, cal.MEASURED_DEVIATIONS_RAD)
+print(len(cal.TESTS), c.add(1, [f, f + 1e-3], [w, w]), "numpy" in sys.modules)
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["18", "2", "True"]
+
+
+# --- ReferenceModel on the generated functions --------------------------------------------------
+
+@pytest.mark.parametrize("station", ["flat", "special45"])
+def test_reference_model_generated_equals_lambdify(derivations, station):
+    sd = derivations[station]
+    rng = np.random.default_rng(3)
+    tilt, index = rng.uniform(-np.pi, 2 * np.pi, (2, 500))
+    for deviations in (None, {}, {d.name: 0.3 for d in sd.deviation_symbols}):
+        rotation = np.diag([-1.0, -1.0, 1.0]) if deviations == {} else None
+        generated = ReferenceModel(sd, deviations, 0.4, rotation)
+        lambdified = ReferenceModel(sd, deviations, 0.4, rotation, functions="lambdify")
+        assert generated.functions == "generated" and lambdified.functions == "lambdify"
+        for got, want in ((generated.static(tilt, index), lambdified.static(tilt, index)),
+                          (generated.motion(tilt, index, 0.2, -0.1), lambdified.motion(tilt, index, 0.2, -0.1)),
+                          ((generated.dcm(tilt, index),), (lambdified.dcm(tilt, index),)),
+                          ((generated.rates(tilt, index, 0.3, 0.0),), (lambdified.rates(tilt, index, 0.3, 0.0),)),
+                          (generated.static(np.full(7, 0.5), 1.0), lambdified.static(np.full(7, 0.5), 1.0))):
+            for g, w in zip(got, want):
+                assert g.shape == w.shape
+                np.testing.assert_allclose(g, w, rtol=0, atol=1e-13)
+
+
+def test_reference_model_says_to_run_generate_when_code_is_missing_or_stale(derivations, tmp_path, monkeypatch):
+    sd = derivations["flat"]
+    monkeypatch.setenv("FIXTUREGEN_GENERATED", str(tmp_path))
+    with pytest.raises(FixtureError) as missing:
+        ReferenceModel(sd)
+    assert "no generated numpy functions of station 'flat'" in str(missing.value.format())
+    assert "run `fixturegen generate`" in missing.value.format()
+    target = tmp_path / "flat" / "python" / "flat.py"
+    target.parent.mkdir(parents=True)
+    text = (ROOT / "generated" / "flat" / "python" / "flat.py").read_text()
+    target.write_text(text.replace(sd.station.source_hash(), "0" * 64))
+    with pytest.raises(FixtureError) as stale:
+        ReferenceModel(sd)
+    assert "are stale" in stale.value.format() and "run `fixturegen generate`" in stale.value.format()
+    assert ReferenceModel(sd, functions="lambdify").static(0.0, 0.0)[0].shape == (1, 3)
