@@ -1,23 +1,27 @@
 """Benchmark: calibration of a 10^6-sample recording (not a timed test).
 
-    PYTHONPATH=. /work/main/.venv/bin/python benchmarks/bench_calibrate.py [--samples 1000000] [--repeat 5]
+    PYTHONPATH=. /work/main/.venv/bin/python benchmarks/bench_calibrate.py [--repeat 5] [--rate 720]
 
-Measures, in one run, medians over `--repeat`:
-  * end to end from NPZ: load the arrays, accumulate per-test sufficient statistics, solve (references stored
-    in the NPZ, as the segments step would hand them over);
-  * the same with the references computed from the table angles by StationFunctions (numpy lambdify);
-  * CSV parse time of the same recording, separately;
-  * accumulation throughput of a C accumulator (the fixed-size per-sample loop of calibrate.py written out in
-    C99 here; the project's code generator is to emit the same loop) and of the numpy accumulator;
-  * the naive baseline: numpy `lstsq` over every stacked sample;
-and checks that the coefficients agree to 1e-9 (relative to the largest coefficient of each triad).
+The recording: the shipped plan standard_flat with its sample rate raised to `--rate` Hz (720 Hz:
+1,002,240 samples), simulated by `fixturegen.simulate` from fixtures/truth/industrial.yaml (rate
+outputs, encoders), written by `recording.write_recording` (NPZ uncompressed, `np.savez`) and as CSV.
+The plan's calibrator is rendered exactly as `fixturegen generate` renders the shipped plans' ones.
+
+Medians over `--repeat` runs, all in one process:
+  * end to end from NPZ, three ways: fixturegen (read_recording + segments + calibrate), the generated
+    numpy calibrator (calibrate_npz), the generated C calibrator (np.load + one C loop over the
+    samples calling add_sample, then solve, through ctypes);
+  * the naive baseline: read_recording + segments + numpy `lstsq` over every stacked sample
+    (calibrate.stacked_lstsq), and lstsq alone on segments already in memory;
+  * the generated C's accumulation throughput (samples/s), with encoder angles and at commanded angles;
+  * NPZ load alone, and CSV parse (read_recording of the CSV) separately;
+and checks that every path's coefficients agree with fixturegen's to 1e-9 relative, element by element.
 """
 
 from __future__ import annotations
 
 import argparse
-import ctypes
-import subprocess
+import importlib.util
 import sys
 import tempfile
 import time
@@ -25,65 +29,19 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
 
-from fixturegen.calibrate import (TRIADS, CalibrationModel, TestStatistics, TriadStatistics, accumulate, solve,  # noqa: E402
-                                  stacked_lstsq)
-from tests.synthetic import INDUSTRIAL_NOISE, SyntheticSegment, plan_for, simulate_segments, station_functions, typical_truth  # noqa: E402
+import calibrator_driver as driver  # noqa: E402
+from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate, stacked_lstsq  # noqa: E402
+from fixturegen.codegen import render_station, write_station  # noqa: E402
+from fixturegen.plan import load_plan  # noqa: E402
+from fixturegen.recording import read_recording, write_recording  # noqa: E402
+from fixturegen.segments import reference_models, segments  # noqa: E402
+from fixturegen.simulate import load_truth, simulate  # noqa: E402
 
 MODEL = CalibrationModel(accelerometer_K2=True, gyroscope_G=True)
-
-C_ACCUMULATOR = r"""
-/* Per-sample accumulation of the calibration's sufficient statistics (fixturegen/calibrate.py):
-   for each triad, z (7) and e (3) per sample; sums S_zz (7x7, upper triangle), S_ze (7x3), S_ee (3x3). */
-#include <stddef.h>
-static void add(double *Szz, double *Sze, double *See, const double z[7], const double e[3]) {
-    for (int i = 0; i < 7; ++i) {
-        for (int j = i; j < 7; ++j) Szz[7 * i + j] += z[i] * z[j];
-        for (int k = 0; k < 3; ++k) Sze[3 * i + k] += z[i] * e[k];
-    }
-    for (int k = 0; k < 3; ++k)
-        for (int l = k; l < 3; ++l) See[3 * k + l] += e[k] * e[l];
-}
-void accumulate(size_t n, const double *acc, const double *gyr, const double *f, const double *w,
-                double *Szz_a, double *Sze_a, double *See_a, double *Szz_g, double *Sze_g, double *See_g) {
-    for (size_t s = 0; s < n; ++s) {
-        const double *fs = f + 3 * s, *ws = w + 3 * s, *as = acc + 3 * s, *gs = gyr + 3 * s;
-        const double za[7] = {1.0, fs[0], fs[1], fs[2], fs[0] * fs[0], fs[1] * fs[1], fs[2] * fs[2]};
-        const double ea[3] = {as[0] - fs[0], as[1] - fs[1], as[2] - fs[2]};
-        const double zg[7] = {1.0, ws[0], ws[1], ws[2], fs[0], fs[1], fs[2]};
-        const double eg[3] = {gs[0] - ws[0], gs[1] - ws[1], gs[2] - ws[2]};
-        add(Szz_a, Sze_a, See_a, za, ea);
-        add(Szz_g, Sze_g, See_g, zg, eg);
-    }
-}
-"""
-
-
-def compile_accumulator(directory: Path):
-    source = directory / "accumulate.c"
-    library = directory / "libaccumulate.so"
-    source.write_text(C_ACCUMULATOR)
-    subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-o", str(library), str(source)], check=True)
-    lib = ctypes.CDLL(str(library))
-    pointer = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.accumulate.argtypes = [ctypes.c_size_t] + [pointer] * 10
-    lib.accumulate.restype = None
-    return lib
-
-
-def c_statistics(lib, segment) -> TestStatistics:
-    triads = {}
-    out = [np.zeros(49), np.zeros(21), np.zeros(9), np.zeros(49), np.zeros(21), np.zeros(9)]
-    n = segment.time.shape[0]
-    lib.accumulate(n, segment.acc, segment.gyr, segment.f_ref, segment.w_ref, *out)
-    for t, triad in enumerate(TRIADS):
-        Szz, Sze, See = out[3 * t].reshape(7, 7), out[3 * t + 1].reshape(7, 3), out[3 * t + 2].reshape(3, 3)
-        Szz = np.triu(Szz) + np.triu(Szz, 1).T
-        See = np.triu(See) + np.triu(See, 1).T
-        triads[triad] = TriadStatistics(n, Szz, Sze, See)
-    period = segment.time[1] - segment.time[0]
-    return TestStatistics(segment.test_id, segment.type, segment.axis, n * period, triads)
 
 
 def median_time(function, repeat: int):
@@ -95,99 +53,136 @@ def median_time(function, repeat: int):
     return float(np.median(times)), value
 
 
+def worst_relative(got: np.ndarray, want: np.ndarray) -> float:
+    estimated = want != 0
+    if not np.array_equal(got == 0, ~estimated):
+        return np.inf
+    return float(np.max(np.abs(got[estimated] - want[estimated]) / np.abs(want[estimated])))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=1_000_000)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--rate", type=float, default=720.0, help="sample rate of the benchmark plan (Hz)")
     args = parser.parse_args()
-
-    functions = station_functions("flat")
-    plan = plan_for("flat", dwell=60.0, rate_deg_s=10.0, turns=2)
-    total_seconds = sum(t.duration for t in plan)
-    fs = args.samples / total_seconds
-    segments = simulate_segments(functions, plan, typical_truth(), INDUSTRIAL_NOISE, fs, np.random.default_rng(1))
-    n = sum(s.time.shape[0] for s in segments)
-    print(f"recording: {n} samples, {len(segments)} tests, {fs:.1f} Hz")
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        npz = tmp / "recording.npz"
-        bounds = np.cumsum([0] + [s.time.shape[0] for s in segments])
-        np.savez(npz, time=np.concatenate([s.time for s in segments]), acc=np.vstack([s.acc for s in segments]),
-                 gyr=np.vstack([s.gyr for s in segments]), f_ref=np.vstack([s.f_ref for s in segments]),
-                 w_ref=np.vstack([s.w_ref for s in segments]), tilt=np.concatenate([s.tilt for s in segments]),
-                 index=np.concatenate([s.index for s in segments]), bounds=bounds)
+        text = (ROOT / "fixtures" / "plans" / "standard_flat.yaml").read_text()
+        text = text.replace("name: standard_flat", "name: bench_flat").replace("sample_rate: 200 Hz", f"sample_rate: {args.rate:g} Hz")
+        text = text.replace("station: ../stations/flat.yaml", f"station: {ROOT / 'fixtures' / 'stations' / 'flat.yaml'}")
+        plan_path = tmp / "bench_flat.yaml"
+        plan_path.write_text(text)
+        plan = load_plan(plan_path)
+        truth = load_truth(ROOT / "fixtures" / "truth" / "industrial.yaml")
 
-        def load_segments(with_references: bool):
-            data = np.load(npz)
-            arrays = {k: data[k] for k in ("time", "acc", "gyr", "tilt", "index", "bounds")}
-            if with_references:
-                arrays["f_ref"], arrays["w_ref"] = data["f_ref"], data["w_ref"]
-            out = []
-            for k, test in enumerate(plan):
-                part = slice(arrays["bounds"][k], arrays["bounds"][k + 1])
-                tilt, index = arrays["tilt"][part], arrays["index"][part]
-                if with_references:
-                    f, w = arrays["f_ref"][part], arrays["w_ref"][part]
-                else:
-                    rates = (test.rate if test.axis == "tilt" else 0.0, test.rate if test.axis == "index" else 0.0)
-                    f, w = functions.references(tilt, index, rates[0], rates[1], functions.measured)
-                out.append(SyntheticSegment(test.test_id, test.type, test.axis, arrays["time"][part],
-                                            arrays["acc"][part], arrays["gyr"][part], f, w, tilt, index))
-            return out
+        started = time.perf_counter()
+        recording = simulate(plan, truth, 1, progress=False)
+        t_simulate = time.perf_counter() - started
+        npz, csv = tmp / "recording.npz", tmp / "recording.csv"
+        write_recording(npz, recording)
+        started = time.perf_counter()
+        write_recording(csv, recording)
+        t_write_csv = time.perf_counter() - started
+        n = recording.time.shape[0]
+        print(f"recording: {n} samples, {len(plan.tests)} tests, {plan.sample_rate_hz:g} Hz, encoders; "
+              f"simulated in {t_simulate:.1f} s; NPZ {npz.stat().st_size / 1e6:.0f} MB (np.savez, uncompressed), "
+              f"CSV {csv.stat().st_size / 1e6:.0f} MB written in {t_write_csv:.1f} s")
 
-        def end_to_end(with_references=True):
-            return solve([accumulate(s) for s in load_segments(with_references)], MODEL, INDUSTRIAL_NOISE)
+        sd = plan.derivation()
+        write_station(tmp / "generated", sd.station.name, render_station(sd, [plan]))
+        station_dir = tmp / "generated" / sd.station.name
+        spec = importlib.util.spec_from_file_location(
+            "bench_flat_calibrator", station_dir / "calibrator" / "bench_flat" / "bench_flat_calibrator.py")
+        generated = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(generated)
+        library = driver.build(station_dir, "bench_flat", tmp)
+        bits = driver.model_bits(MODEL)
 
-        t_e2e, result = median_time(end_to_end, args.repeat)
-        t_e2e_refs, result_refs = median_time(lambda: end_to_end(False), args.repeat)
-        t_naive, naive = median_time(lambda: stacked_lstsq(load_segments(True), MODEL, INDUSTRIAL_NOISE),
-                                     max(1, args.repeat // 2))
+        def fixturegen_end_to_end():
+            rec = read_recording(npz, plan)
+            return calibrate(segments(plan, rec, reference_models(plan)), MODEL, progress=False)
 
-        csv = tmp / "recording.csv"
-        columns = np.column_stack([np.concatenate([s.time for s in segments]),
-                                   np.concatenate([np.full(s.time.shape[0], s.test_id) for s in segments]),
-                                   np.vstack([s.acc for s in segments]), np.vstack([s.gyr for s in segments])])
-        np.savetxt(csv, columns, delimiter=",", fmt="%.17g", header="time,test_id,ax,ay,az,gx,gy,gz")
-        t_csv_loadtxt, _ = median_time(lambda: np.loadtxt(csv, delimiter=","), 1)
-        t_csv_fast, parsed = median_time(
-            lambda: np.fromstring(csv.read_text().split("\n", 1)[1].replace("\n", ","), sep=",").reshape(-1, 8),
-            max(1, args.repeat // 2))
-        assert np.array_equal(parsed, columns)
+        def naive_end_to_end():
+            rec = read_recording(npz, plan)
+            return stacked_lstsq(segments(plan, rec, reference_models(plan)), MODEL)
 
-        in_memory = load_segments(True)
-        t_memory, _ = median_time(lambda: solve([accumulate(s) for s in in_memory], MODEL, INDUSTRIAL_NOISE),
-                                  args.repeat)
-        t_naive_memory, _ = median_time(lambda: stacked_lstsq(in_memory, MODEL, INDUSTRIAL_NOISE),
-                                        max(1, args.repeat // 2))
-        lib = compile_accumulator(tmp)
-        # The C loop reads row-major (n, 3) arrays; make them contiguous once, outside the timing.
-        for s in segments:
-            s.f_ref, s.w_ref = np.ascontiguousarray(s.f_ref), np.ascontiguousarray(s.w_ref)
-        t_c, c_stats = median_time(lambda: [c_statistics(lib, s) for s in segments], args.repeat)
-        t_np_acc, np_stats = median_time(lambda: [accumulate(s) for s in segments], args.repeat)
-        result_c = solve(c_stats, MODEL, INDUSTRIAL_NOISE)
+        def load_npz():
+            with np.load(npz) as data:
+                return {name: data[name] for name in data.files}
 
-    print(f"end to end from NPZ (references stored)       median {t_e2e:.3f} s")
-    print(f"end to end from NPZ (references from angles)  median {t_e2e_refs:.3f} s")
-    print(f"naive stacked lstsq (NPZ load + lstsq)        median {t_naive:.3f} s   ratio naive / end-to-end {t_naive / t_e2e:.1f}x")
-    print(f"in memory: accumulate + solve               median {t_memory:.3f} s; naive lstsq {t_naive_memory:.3f} s; "
-          f"ratio {t_naive_memory / t_memory:.1f}x")
-    print(f"CSV parse (np.loadtxt)                        {t_csv_loadtxt:.3f} s")
-    print(f"CSV parse (np.fromstring)                     median {t_csv_fast:.3f} s")
-    print(f"accumulation, C (-O2, one core)               median {t_c * 1e3:.1f} ms  = {n / t_c / 1e6:.1f} M samples/s")
-    print(f"accumulation, numpy                           median {t_np_acc * 1e3:.1f} ms  = {n / t_np_acc / 1e6:.1f} M samples/s")
-    print(f"C accumulation vs naive stacked lstsq         {t_naive / t_c:.1f}x")
-    worst = worst_refs = 0.0
-    for triad in TRIADS:
-        scale = np.max(np.abs(naive[triad]))
-        for values in (result.solutions[triad].values, result_c.solutions[triad].values):
-            worst = max(worst, np.max(np.abs(values - naive[triad])) / scale)
-        worst_refs = max(worst_refs, np.max(np.abs(result_refs.solutions[triad].values - naive[triad])) / scale)
-    print(f"coefficients vs naive: max relative difference {worst:.2e} (stored refs, C); "
-          f"{worst_refs:.2e} (refs recomputed)")
-    if worst > 1e-9:
-        raise SystemExit("coefficients differ from the naive solution by more than 1e-9")
+        def c_end_to_end():
+            data = load_npz()
+            test_index = _test_index(data["test_id"], plan.test_ids)
+            acc = np.column_stack([data[f"acc_{x}"] for x in "xyz"])
+            gyr = np.column_stack([data[f"gyr_{x}"] for x in "xyz"])
+            step = np.diff(data["time_s"])[data["test_id"][1:] == data["test_id"][:-1]]
+            return driver.run(library, test_index, acc, gyr, data["tilt_rad"], data["index_rad"], 0,
+                              float(np.median(step)), bits)
+
+        t_fg, result = median_time(fixturegen_end_to_end, args.repeat)
+        t_py, python = median_time(lambda: generated.calibrate_npz(npz, **MODEL.to_dict()), args.repeat)
+        t_c_e2e, (status, theta_c, _, _) = median_time(c_end_to_end, args.repeat)
+        assert status == 0, status
+        t_naive, naive = median_time(naive_end_to_end, args.repeat)
+        t_npz, _ = median_time(load_npz, args.repeat)
+        t_read_npz, rec = median_time(lambda: read_recording(npz, plan), args.repeat)
+        t_csv, rec_csv = median_time(lambda: read_recording(csv, plan), max(1, min(3, args.repeat)))
+        assert np.array_equal(rec_csv.acc, rec.acc) and np.array_equal(rec_csv.tilt, rec.tilt)
+        in_memory = segments(plan, rec, reference_models(plan))
+        t_naive_memory, _ = median_time(lambda: stacked_lstsq(in_memory, MODEL), args.repeat)
+        t_calibrate_memory, _ = median_time(lambda: calibrate(in_memory, MODEL, progress=False), args.repeat)
+
+        test_index = _test_index(rec.test_id, plan.test_ids)
+        acc, gyr = np.ascontiguousarray(rec.acc), np.ascontiguousarray(rec.gyr)
+        tilt, index = np.ascontiguousarray(rec.tilt), np.ascontiguousarray(rec.index)
+        t_c_acc, (status, theta_acc, _, _) = median_time(
+            lambda: driver.run(library, test_index, acc, gyr, tilt, index, 0, rec.dt, bits), args.repeat)
+        t_c_cmd, (status_cmd, theta_cmd, _, _) = median_time(
+            lambda: driver.run(library, test_index, acc, gyr, None, None, 0, rec.dt, bits), args.repeat)
+        assert status == 0 and status_cmd == 0
+
+    print(f"\n{'end to end from NPZ (median of %d)' % args.repeat:44s} {'s':>8s}  naive / this")
+    print(f"{'  fixturegen: read + segments + calibrate':44s} {t_fg:8.3f}  {t_naive / t_fg:6.1f}x")
+    print(f"{'  generated numpy calibrator (calibrate_npz)':44s} {t_py:8.3f}  {t_naive / t_py:6.1f}x")
+    print(f"{'  generated C calibrator (np.load + C loop)':44s} {t_c_e2e:8.3f}  {t_naive / t_c_e2e:6.1f}x")
+    print(f"{'  naive: read + segments + stacked lstsq':44s} {t_naive:8.3f}  {1.0:6.1f}x")
+    print(f"{'parts':44s}")
+    print(f"{'  np.load of the NPZ':44s} {t_npz:8.3f}")
+    print(f"{'  read_recording (NPZ, all checks)':44s} {t_read_npz:8.3f}")
+    print(f"{'  read_recording (CSV, all checks)':44s} {t_csv:8.3f}")
+    print(f"{'  in memory: calibrate (accumulate + solve)':44s} {t_calibrate_memory:8.3f}  "
+          f"{t_naive_memory / t_calibrate_memory:6.1f}x vs lstsq in memory {t_naive_memory:.3f} s")
+    print(f"{'  generated C, accumulate + solve, encoders':44s} {t_c_acc:8.3f}  {t_naive_memory / t_c_acc:6.1f}x"
+          f"  = {n / t_c_acc / 1e6:.2f} M samples/s")
+    print(f"{'  generated C, commanded angles':44s} {t_c_cmd:8.3f}  {t_naive_memory / t_c_cmd:6.1f}x"
+          f"  = {n / t_c_cmd / 1e6:.2f} M samples/s")
+
+    worst = {"generated numpy": 0.0, "generated C (end to end)": 0.0, "generated C (in memory)": 0.0,
+             "naive lstsq": 0.0}
+    for t, triad in enumerate(TRIADS):
+        want = result.solutions[triad].theta
+        worst["generated numpy"] = max(worst["generated numpy"], worst_relative(python[triad]["theta"], want))
+        worst["generated C (end to end)"] = max(worst["generated C (end to end)"], worst_relative(theta_c[t], want))
+        worst["generated C (in memory)"] = max(worst["generated C (in memory)"], worst_relative(theta_acc[t], want))
+        values = np.array([want[i, j] for i, j in MODEL.parameter_entries(triad)])
+        worst["naive lstsq"] = max(worst["naive lstsq"], float(np.max(np.abs(naive[triad] - values) / np.abs(values))))
+    print("coefficients vs fixturegen calibrate, max elementwise relative difference: "
+          + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
+    print(f"targets: end to end <= 0.5 s: fixturegen {'met' if t_fg <= 0.5 else 'NOT met'}, "
+          f"generated C {'met' if t_c_e2e <= 0.5 else 'NOT met'}; >= 20x naive: fixturegen "
+          f"{'met' if t_naive / t_fg >= 20 else 'NOT met'} ({t_naive / t_fg:.1f}x), generated C "
+          f"{'met' if t_naive / t_c_e2e >= 20 else 'NOT met'} ({t_naive / t_c_e2e:.1f}x); 1e-9: "
+          f"{'met' if max(worst.values()) <= 1e-9 else 'NOT met'}")
+    if max(worst.values()) > 1e-9:
+        raise SystemExit("coefficients differ by more than 1e-9")
+
+
+def _test_index(test_id: np.ndarray, ids: list[int]) -> np.ndarray:
+    """Plan test index of each row (ids sorted lookups)."""
+    ids_array = np.asarray(ids)
+    order = np.argsort(ids_array)
+    return order[np.searchsorted(ids_array[order], np.asarray(test_id).astype(np.int64))].astype(np.int32)
 
 
 if __name__ == "__main__":
