@@ -189,7 +189,7 @@ static void motion(const double deviations[1], double tilt, double index, double
 
 static void references(standard_flat_calibrator_state *state, int test, double tilt, double index, double f[3], double w[3])
 {
-    int k, j;
+    int k;
     const double tilt_rate = (test_axes[test] == 1) ? test_rate[test] : 0.0;
     const double index_rate = (test_axes[test] == 2) ? test_rate[test] : 0.0;
     if (state->cached_test == test && state->cached_tilt == tilt && state->cached_index == index) {
@@ -200,6 +200,7 @@ static void references(standard_flat_calibrator_state *state, int test, double t
         return;
     }
     if (test_axes[test] != 0 && state->increments != 0) {
+        int j;
         for (k = 0; k < 3; ++k) {
             f[k] = 0.0;
             w[k] = 0.0;
