@@ -199,6 +199,17 @@ def cmd_check(args) -> int:
     return EXIT_OK if ok else EXIT_FAIL
 
 
+def cmd_paper(args) -> int:
+    import time
+
+    from .paper import run
+
+    started = time.perf_counter()
+    paths = run(args.out, quick=args.quick, seed=args.seed)
+    print(f"paper evaluation in {time.perf_counter() - started:.1f} s: " + ", ".join(str(p) for p in paths))
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
@@ -252,6 +263,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--progress", action="store_true", default=None,
                    help="progress bar over the tests (default: on a terminal, for long recordings)")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("paper", help="regenerate the paper's evaluation: report.md and figures")
+    p.add_argument("--out", type=Path, required=True, help="output directory (replaced atomically)")
+    p.add_argument("--quick", action="store_true", help="reduced sizes (CI); the full run is the default")
+    p.add_argument("--seed", type=int, default=1, help="base seed of every simulation (default 1)")
+    p.set_defaults(func=cmd_paper)
 
     for name, text in (("generate", "generate C, numpy and CasADi code of stations into --out"),
                        ("check", "re-derive, re-verify and regenerate in memory; compare with --out")):
