@@ -160,9 +160,12 @@ def compute(quick: bool = False, seed: int = 1) -> PaperResults:
     tilt_n = c_rest.T @ phi9
     time = runs["vibration"].errors["compensated"].time
     prediction = schuler_tilt_position(tilt_n, true_model.gravity, true_model.latitude, time)
-    a_rms = float(np.std(np.diff(records["vibration"].velocity_ned, axis=0) / records["vibration"].dt, axis=0).mean())
+    vib = records["vibration"]
+    rms = {"velocity": (float(np.sqrt(np.mean(vib.velocity_ned[:-1] ** 2))), SPECTRUM.velocity_rms),
+           "displacement": (float(np.sqrt(np.mean(vib.position_ned[:-1] ** 2))), SPECTRUM.displacement_rms),
+           "angle": (float(np.sqrt(np.mean(vib.theta[:-1] ** 2))), SPECTRUM.angle_rms)}
     res.fig9 = {"runs": runs, "aligned": aligned, "prediction": prediction, "phi": phi9, "tilt_ned": tilt_n,
-                "pair": pair9, "records": records, "spectrum": SPECTRUM, "accel_rms_check": a_rms}
+                "pair": pair9, "records": records, "spectrum": SPECTRUM, "rms": rms}
     return res
 
 
@@ -183,16 +186,21 @@ def _plt():
 
 def plot_fig8(values, path: Path) -> None:
     plt = _plt()
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.5), constrained_layout=True)
     ids = np.array(values.test_ids)
     comp, nom = values.compensated[:, 0] / MILLI_G, values.nominal[:, 0] / MILLI_G
-    first = ids <= 12
-    top.plot(ids[first], comp[first], "o-", color=COLOURS["compensated"], label="compensated (measured deviations)")
-    top.plot(ids[first], nom[first], "s--", color=COLOURS["uncompensated"], label="uncompensated (nominal fixture)")
+    for k, block in enumerate((ids <= 6, (ids >= 7) & (ids <= 12))):  # one line per tilt sweep
+        top.plot(ids[block], comp[block], "o-", color=COLOURS["compensated"],
+                 label="compensated (measured deviations)" if k == 0 else None)
+        top.plot(ids[block], nom[block], "s--", color=COLOURS["uncompensated"],
+                 label="uncompensated (nominal fixture)" if k == 0 else None)
     for k in (6, 12):
-        top.annotate(f"test {k}: tilt 90 deg\ncompensated = {comp[ids == k][0]:.0e} mg", (k, comp[ids == k][0]),
-                     xytext=(0, 28), textcoords="offset points", ha="center", fontsize=8,
+        top.annotate(f"test {k}: tilt 90 deg\ncompensated = 0 ({abs(comp[ids == k][0]):.0e} mg)",
+                     (k, comp[ids == k][0]), xytext=(-10, 40), textcoords="offset points", ha="center", fontsize=8,
                      arrowprops={"arrowstyle": "->", "color": "0.4"})
+    top.set_xticks(np.arange(1, 13))
+    top.set_xlim(0.5, 12.5)
+    top.set_ylim(-0.5, 5.5)
     top.set_ylabel("accelerometer X reference (mg)")
     top.set_title("Tests 1-12: tilt 0..90 deg in 18 deg steps at index 0 (1-6) and 180 deg (7-12)")
     top.legend(loc="upper right")
@@ -342,20 +350,22 @@ def report_text(res: PaperResults) -> str:
               _row(["paper, compensated", *_vec(PAPER_TABLE1["compensated"], "{:.3f}")]), ""]
     kd = t1["k_difference"]
     phi = t1["phi"]
+    skew_arcsec = vee(kd) / ARCSEC
     lines += [f"**Differs from the paper.** Our MAE is identical with and without compensation (largest difference "
               f"{np.max(np.abs(unc - comp)):.1e} deg/h); the paper's compensated row is 0.007-0.056 deg/h smaller "
               "(2-11 %). Why: the deviation is a constant rotation of the body frame, `C_B^X = I - [phi x]` with "
-              f"phi = [{', '.join(f'{p / DEG:+.4f}' for p in phi)}] deg, and a full 9-term K absorbs it exactly: "
+              f"phi = [{', '.join(f'{p / DEG:+.4f}' for p in phi)}] deg (sin of the 2 deg), and a full 9-term K absorbs it exactly: "
               "K_uncompensated = (I + K) C_B^X - I, G_uncompensated = G C_B^X, residuals unchanged (the primer's "
               "gauge argument; the paper's own words, \"compensation does not always reduce the MAE, but "
-              "actualizes it\"). What changes is the coefficients: the gyro misalignments differ by "
-              f"{kd[0, 1] / ARCSEC:+.0f} / {kd[1, 0] / ARCSEC:+.0f} arcsec (K_xy / K_yx) and the scale factors "
-              f"by {kd[1, 1] / PPM:+.0f} / {kd[2, 2] / PPM:+.0f} ppm (K_yy / K_zz, the second-order cos(2 deg) - 1 "
+              "actualizes it\"). What changes is the coefficients: the skew part of the gyro misalignment change "
+              f"K_unc - K_comp is [{', '.join(f'{x:+.0f}' for x in skew_arcsec)}] arcsec (-phi = "
+              f"[{', '.join(f'{-x / ARCSEC:+.0f}' for x in phi)}] arcsec), the scale factors move by "
+              f"[{', '.join(f'{kd[i, i] / PPM:+.0f}' for i in range(3))}] ppm (the second-order cos(2 deg) - 1 "
               f"= {(math.cos(2 * DEG) - 1) / PPM:.0f} ppm); the gauge formula reproduces the uncompensated K to "
               f"{np.max(np.abs(t1['k_gauge_error'])):.1e}. The paper's small differences need an error model that "
               "cannot absorb the whole rotation or a different estimator; the paper does not say which. Our MAE "
-              "level (0.3-0.8 deg/h) matches the paper's 0.3-0.5 deg/h because both are set by the gyro noise over "
-              "one test. The accelerometer MAE is also unchanged "
+              f"level ({min(comp):.2f}-{max(comp):.2f} deg/h) is the paper's order (0.29-0.49 deg/h): both are set by "
+              "the gyro noise over one test (ARW / sqrt(test length)). The accelerometer MAE is also unchanged "
               f"({', '.join(_vec(t1['accel_mae'][0], '{:.1f}'))} micro-g), as the paper says.", ""]
 
     # Table 2
@@ -411,9 +421,12 @@ def report_text(res: PaperResults) -> str:
               f"plan (seed {res.seed + 1}). The INS sits at tilt {NAV_TILT:g}, index {NAV_INDEX:g} deg and is "
               f"navigated for {nav_s:g} s at {sizes['nav_hz']:g} Hz (increments; height held, so the vertical "
               f"channel is not shown). Random vibration: {spectrum.describe()}. Realised as a multisine with one "
-              f"tone per 1/T bin (random phases), so truth position, velocity and attitude are analytic; generated "
-              f"RMS acceleration {f9['accel_rms_check'] / 9.80665:.3f} g per axis (stated "
-              f"{spectrum.accel_rms_m_s2 / 9.80665:.3f} g).", "",
+              f"tone per 1/T bin (random phases), so truth position, velocity and attitude are analytic. Generated "
+              f"RMS per axis against the PSD's integrals: velocity {f9['rms']['velocity'][0] * 1e3:.2f} mm/s "
+              f"(stated {f9['rms']['velocity'][1] * 1e3:.2f}), displacement {f9['rms']['displacement'][0] * 1e3:.4f} mm "
+              f"(stated {f9['rms']['displacement'][1] * 1e3:.4f}), angle {f9['rms']['angle'][0] / ARCSEC:.2f} arcsec "
+              f"(stated {f9['rms']['angle'][1] / ARCSEC:.2f}); mean displacement over the record "
+              f"{np.max(np.abs(f9['records']['vibration'].position_ned[:-1].mean(axis=0))):.1e} m.", "",
               "**Initialisation (an assumption: the paper does not say).** The rows \"true initial state\" start "
               "from the true attitude of the INS case, as a reference on the case (vibration table, vehicle "
               "mounting) gives it. A calibration must deliver outputs in the case frame; compensated coefficients "
@@ -438,10 +451,11 @@ def report_text(res: PaperResults) -> str:
     lines += ["", f"Predicted uncompensated error at {nav_s:g} s from the tilt alone: north {pred[0]:+.2f} m, east "
               f"{pred[1]:+.2f} m. **Improvement under vibration: {finals['vibration', 'uncompensated']:.1f} m -> "
               f"{finals['vibration', 'compensated']:.1f} m horizontal ({improvement:.0f} times smaller)**, growing "
-              "with time as the paper's Fig. 9 shows (it prints no numbers). The compensated error is at the "
-              "level of navigation with the true coefficients: what is left is calibration noise and the bias "
-              "instability. Vibration changes little: the same numbers at rest, because the zero-mean vibration "
-              "does not rectify through a linear error model and the fixture rotation acts through gravity. "
+              "with time as the paper's Fig. 9 shows (it prints no numbers). The compensated error is of the order "
+              f"of navigation with the true coefficients ({finals['vibration', 'true coefficients']:.1f} m): what "
+              "is left is calibration noise and the bias instability. Vibration changes little (uncompensated "
+              f"{finals['static', 'uncompensated']:.1f} m at rest): the zero-mean vibration does not rectify through "
+              "a linear error model, and the fixture rotation acts through gravity. "
               "Self-aligned, compensated and uncompensated coincide (difference "
               f"{np.max(np.abs(f9['runs']['vibration, self-aligned'].errors['compensated'].position - f9['runs']['vibration, self-aligned'].errors['uncompensated'].position)):.1e} m): "
               "what compensation buys in navigation is an INS whose outputs are in its own case frame, which "

@@ -61,6 +61,24 @@ class VibrationSpectrum:
         """RMS angular rate per axis (rad/s)."""
         return math.sqrt(self.angular_psd_rad2_s2_hz * (self.angular_band_hz[1] - self.angular_band_hz[0]))
 
+    @property
+    def velocity_rms(self) -> float:
+        """RMS velocity per axis (m/s): sqrt(integral S / w^2 df) over the band."""
+        lo, hi = self.accel_band_hz
+        return math.sqrt(self.accel_psd_g2_hz * G0**2 * (1.0 / lo - 1.0 / hi) / (4.0 * math.pi**2))
+
+    @property
+    def displacement_rms(self) -> float:
+        """RMS displacement per axis (m): sqrt(integral S / w^4 df) over the band."""
+        lo, hi = self.accel_band_hz
+        return math.sqrt(self.accel_psd_g2_hz * G0**2 * (lo**-3 - hi**-3) / (3.0 * 16.0 * math.pi**4))
+
+    @property
+    def angle_rms(self) -> float:
+        """RMS vibration angle per axis (rad): sqrt(integral S_w / w^2 df) over the band."""
+        lo, hi = self.angular_band_hz
+        return math.sqrt(self.angular_psd_rad2_s2_hz * (1.0 / lo - 1.0 / hi) / (4.0 * math.pi**2))
+
     def describe(self) -> str:
         lo, hi = self.accel_band_hz
         alo, ahi = self.angular_band_hz
