@@ -203,7 +203,7 @@ def plot_fig8(values, path: Path) -> None:
     top.set_ylim(-0.5, 5.5)
     top.set_ylabel("accelerometer X reference (mg)")
     top.set_title("Tests 1-12: tilt 0..90 deg in 18 deg steps at index 0 (1-6) and 180 deg (7-12)")
-    top.legend(loc="upper right")
+    top.legend(loc="upper center")
     top.grid(True, alpha=0.3)
     bottom.bar(ids, comp - nom, color=COLOURS["compensated"], alpha=0.8)
     bottom.set_xlabel("test number (paper_special45 plan, static tests)")
