@@ -318,7 +318,9 @@ def report_text(res: PaperResults) -> str:
                            f"{s['angle_arcsec'][0]:.1f} / {s['angle_arcsec'][-1]:.1f}"]))
     lines += ["", "As in the paper, the trace falls and the infinity-norm grows away from zero deviation, the "
               "norm faster than the trace (first order vs second order in the deviation); the rotation angle is "
-              "linear in the deviation and the one to quote in arcsec.", ""]
+              "linear in the deviation and the one to quote in arcsec. The trace and angle curves of alpha2 and alpha3 "
+              "coincide: each deviation alone is one rotation by its own angle; the infinity-norm tells them apart "
+              "because it depends on the rotation axis.", ""]
 
     # Fig. 8
     v = res.fig8
@@ -481,7 +483,7 @@ def write(res: PaperResults, out: str | Path) -> list[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     try:
         plot_sweeps(res.fig6["sweeps"], tmp / "fig6.png",
-                    "Fig. 6: correction matrix C_B^X of special45 along each deviation")
+                    "Fig. 6: correction matrix $C_B^X$ of special45 along each deviation")
         plot_fig8(res.fig8, tmp / "fig8.png")
         plot_fig9(res, tmp / "fig9.png", "vibration",
                   "Fig. 9: position error over random vibration (special45, initial attitude = true case attitude)")
