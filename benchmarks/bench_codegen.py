@@ -14,6 +14,7 @@ Trig counts are the call sites of sin/cos/sincos in each object file.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import statistics
 import subprocess
@@ -79,46 +80,98 @@ HARNESS = r"""
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 typedef void (*impl_fn)(const double *, double *);
 %(declarations)s
-static const impl_fn impls[] = {%(names)s};
+/* volatile: the loop loads the pointer on every call, for every implementation alike */
+static impl_fn volatile impls[] = {%(names)s};
 #define N_IMPL (sizeof impls / sizeof impls[0])
 #define N_IN 1024
 static double inputs[N_IN][7];
+static unsigned long state;
+static double uniform(void) {  /* PCG-style LCG, fixed seed: the same inputs for everyone */
+    state = state * 6364136223846793005UL + 1442695040888963407UL;
+    return (double)(state >> 11) / 9007199254740992.0;
+}
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
+static double run(unsigned i, long calls) {
+    double out[6], sink = 0.0;
+    for (long c = 0; c < calls; ++c) { impls[i](inputs[c & (N_IN - 1)], out); sink += out[c & 3]; }
+    return sink;
+}
 int main(int argc, char **argv) {
+    const double lo[7] = {-M_PI, -M_PI, -M_PI, -M_PI / 2, 9.78, -M_PI / 180, -M_PI / 180};
+    const double hi[7] = {M_PI, M_PI, M_PI, M_PI / 2, 9.84, M_PI / 180, M_PI / 180};
+    double sink = 0.0;
+    state = 12345u;
+    for (int n = 0; n < N_IN; ++n) for (int k = 0; k < 7; ++k) inputs[n][k] = lo[k] + uniform() * (hi[k] - lo[k]);
+    if (argc == 3 && !strcmp(argv[1], "count")) {  /* one implementation over every input once */
+        sink = run((unsigned)atoi(argv[2]), N_IN);
+        fprintf(stderr, "%%g\n", sink);
+        return 0;
+    }
+    if (argc == 2 && !strcmp(argv[1], "agree")) {  /* largest difference of each to the first */
+        for (unsigned i = 0; i < N_IMPL; ++i) {
+            double worst = 0.0;
+            for (int n = 0; n < N_IN; ++n) {
+                double a[6], b[6];
+                impls[0](inputs[n], a); impls[i](inputs[n], b);
+                for (int k = 0; k < 6; ++k) {
+                    const double d = fabs(a[k] - b[k]);
+                    if (!(d <= worst)) worst = d;  /* NaN counts as a mismatch */
+                }
+            }
+            printf("%%u %%.3e\n", i, worst);
+        }
+        return 0;
+    }
     const long calls = atol(argv[1]);
     const int repeats = atoi(argv[2]);
-    unsigned long state = 12345u;
-    double sink = 0.0;
-    for (int n = 0; n < N_IN; ++n) for (int k = 0; k < 7; ++k) {
-        state = state * 6364136223846793005UL + 1442695040888963407UL;
-        const double u = (double)(state >> 11) / 9007199254740992.0;
-        const double lo[7] = {-M_PI, -M_PI, -M_PI, -M_PI / 2, 9.78, -M_PI / 180, -M_PI / 180};
-        const double hi[7] = {M_PI, M_PI, M_PI, M_PI / 2, 9.84, M_PI / 180, M_PI / 180};
-        inputs[n][k] = lo[k] + u * (hi[k] - lo[k]);
-    }
-    /* agreement first: every implementation against the first (the generated one) */
-    for (unsigned i = 1; i < N_IMPL; ++i) for (int n = 0; n < N_IN; ++n) {
-        double a[6], b[6];
-        impls[0](inputs[n], a); impls[i](inputs[n], b);
-        for (int k = 0; k < 6; ++k) if (fabs(a[k] - b[k]) > 1e-12) { printf("MISMATCH %%u %%d %%g %%g\n", i, k, a[k], b[k]); return 1; }
-    }
-    for (unsigned i = 0; i < N_IMPL; ++i) {  /* warm-up: caches, branch predictors, clock */
-        double out[6];
-        for (long c = 0; c < calls; ++c) { impls[i](inputs[c & (N_IN - 1)], out); sink += out[c & 3]; }
-    }
-    for (int r = 0; r < repeats; ++r) for (unsigned i = 0; i < N_IMPL; ++i) {
-        double out[6];
-        const double t0 = now();
-        for (long c = 0; c < calls; ++c) { impls[i](inputs[c & (N_IN - 1)], out); sink += out[c & 3]; }
-        printf("%%u %%.3f\n", i, (now() - t0) / calls * 1e9);
+    unsigned order[N_IMPL];
+    for (unsigned i = 0; i < N_IMPL; ++i) order[i] = i;
+    for (unsigned i = 0; i < N_IMPL; ++i) sink += run(i, calls);  /* warm-up: caches, predictors, clock */
+    state = (unsigned long)atol(argv[3]);
+    for (int r = 0; r < repeats; ++r) {
+        for (unsigned i = N_IMPL - 1; i > 0; --i) {  /* Fisher-Yates: a new order every repeat */
+            const unsigned j = (unsigned)(uniform() * (i + 1)), t = order[i];
+            order[i] = order[j]; order[j] = t;
+        }
+        for (unsigned k = 0; k < N_IMPL; ++k) {
+            const double t0 = now();
+            sink += run(order[k], calls);
+            printf("%%d %%u %%.3f\n", r, order[k], (now() - t0) / calls * 1e9);
+        }
     }
     fprintf(stderr, "%%g\n", sink);
     return 0;
 }
 """
+
+#: Runtime libm trig calls per implementation call: the objects linked with --wrap=sin,cos,sincos.
+TRIG_COUNTER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+typedef void (*impl_fn)(const double *, double *);
+%(declarations)s
+static impl_fn volatile impls[] = {%(names)s};
+static long n_sin, n_cos, n_sincos;
+double __real_sin(double); double __real_cos(double); void __real_sincos(double, double *, double *);
+double __wrap_sin(double x) { ++n_sin; return __real_sin(x); }
+double __wrap_cos(double x) { ++n_cos; return __real_cos(x); }
+void __wrap_sincos(double x, double *s, double *c) { ++n_sincos; __real_sincos(x, s, c); }
+int main(void) {
+    const double in[7] = {0.3, -1.2, 2.5, 0.8, 9.81, 0.004, -0.007};
+    double out[6];
+    for (unsigned i = 0; i < sizeof impls / sizeof impls[0]; ++i) {
+        n_sin = n_cos = n_sincos = 0;
+        impls[i](in, out);
+        printf("%%u %%ld %%ld %%ld\n", i, n_sincos, n_sin, n_cos);
+    }
+    return 0;
+}
+"""
+
 
 
 def compile_object(source: Path, compiler: str, extra=()) -> Path:
@@ -241,8 +294,11 @@ def sympy_source(sd, build: Path) -> tuple[Path, float]:
     return source, seconds
 
 
-def numpy_benchmark(sd, repeats: int, size: int = 1_000_000):
+def numpy_benchmark(sd, repeats: int, size: int = 1_000_000, seed: int = 1):
+    """ns per element of the generated numpy `reference` and of lambdify(cse=True) on the same
+    arrays, interleaved in a random order per repeat."""
     import importlib.util
+    import random
 
     files = render_station(sd)
     with tempfile.TemporaryDirectory() as folder:
@@ -261,73 +317,133 @@ def numpy_benchmark(sd, repeats: int, size: int = 1_000_000):
     def ours():
         return module.reference(tilt, index, azimuth, lat, g, deviations)
 
-    def theirs():
+    def theirs():  # lambdify's caller has to split the deviations; its outputs stay a list of 6
         return lambdified(tilt, index, azimuth, lat, g, deviations[:, 0], deviations[:, 1])
 
     f, w = ours()
-    assert np.max(np.abs(np.stack(theirs(), axis=-1) - np.concatenate([f, w], axis=-1))) < 1e-12
-    times = {"generated numpy": [], "lambdify (cse=True)": []}
+    worst = float(np.max(np.abs(np.stack(theirs(), axis=-1) - np.concatenate([f, w], axis=-1))))
+    assert worst < 1e-12, worst
+    calls = {"generated numpy": ours, "lambdify (cse=True)": theirs}
+    times = {name: [] for name in calls}
+    for call in calls.values():  # warm-up: page faults of the first allocations
+        call()
+    order = random.Random(seed)
     for _ in range(repeats):
-        for name, call in (("generated numpy", ours), ("lambdify (cse=True)", theirs)):
+        names = list(calls)
+        order.shuffle(names)
+        for name in names:
             start = time.perf_counter()
-            call()
+            calls[name]()
             times[name].append((time.perf_counter() - start) / size * 1e9)
-    return {name: statistics.median(values) for name, values in times.items()}
+    return times, worst
+
+
+def summary(values: list[float]) -> tuple[float, float, float]:
+    """median, min, interquartile range"""
+    q1, _, q3 = statistics.quantiles(values, n=4, method="inclusive")
+    return statistics.median(values), min(values), q3 - q1
+
+
+def callgrind_instructions(exe: Path, symbol: str, index: int, folder: Path) -> float:
+    """Instructions per call of one implementation (callees included), over the 1024 inputs."""
+    out = folder / f"callgrind.{symbol}"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={symbol}", f"--callgrind-out-file={out}",
+                    str(exe), "count", str(index)], check=True, capture_output=True)
+    totals = re.search(r"^(?:totals|summary):\s+(\d+)", out.read_text(), re.M)
+    return int(totals.group(1)) / 1024
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=10_000_000)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=11)
+    parser.add_argument("--cpu", type=int, default=None,
+                        help="core to pin the runs to (default: the last one this process may use)")
+    parser.add_argument("--seed", type=int, default=20240501, help="seed of the per-repeat orders")
+    parser.add_argument("--numpy-repeats", type=int, default=11)
+    parser.add_argument("--no-callgrind", action="store_true")
     parser.add_argument("--keep", metavar="DIR", help="copy the build folder (sources, objects) to DIR")
     args = parser.parse_args()
     import casadi
 
+    cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})  # this process (numpy) and, inherited, every run below
     sd = derive_station(load_station(STATION))
     with tempfile.TemporaryDirectory() as folder:
         build = Path(folder)
         (build / "impl_handwritten.c").write_text(HANDWRITTEN)
         sympy_c, sympy_seconds = sympy_source(sd, build)
         eigen = Path(casadi.__file__).parent / "include" / "eigen3"
-        sources = [("generated (fixturegen)", generated_source(sd, build), "gcc", ["-std=c99"]),
-                   ("hand-written (matrices)", build / "impl_handwritten.c", "gcc", ["-std=c99"]),
-                   ("CasADi codegen", casadi_source(sd, build), "gcc", ["-std=c99"]),
-                   ("SymForce C++", symforce_source(build), "g++", ["-std=c++17", f"-I{eigen}", f"-I{build}"]),
-                   ("SymPy simplify+CSE", sympy_c, "gcc", ["-std=c99"])]
-        objects = [(name, compile_object(src, cc, extra)) for name, src, cc, extra in sources]
-        symbols = ["impl_generated", "impl_handwritten", "impl_casadi", "impl_symforce", "impl_sympy"]
-        harness = build / "harness.c"
-        harness.write_text(HARNESS % {"declarations": "\n".join(f"void {s}(const double *, double *);" for s in symbols),
-                                      "names": ", ".join(symbols)})
-        exe = build / "bench"
-        subprocess.run(["g++", *FLAGS, "-x", "c", "-std=gnu99", str(harness), "-x", "none",
-                        *[str(o) for _, o in objects], "-o", str(exe), "-lm"], check=True)
+        sources = [("generated (fixturegen)", "impl_generated", generated_source(sd, build), "gcc", ["-std=c99"]),
+                   ("hand-written (matrices)", "impl_handwritten", build / "impl_handwritten.c", "gcc", ["-std=c99"]),
+                   ("CasADi codegen", "impl_casadi", casadi_source(sd, build), "gcc", ["-std=c99"]),
+                   ("SymForce C++", "impl_symforce", symforce_source(build), "g++",
+                    ["-std=c++17", f"-I{eigen}", f"-I{build}"]),
+                   ("SymPy simplify+CSE", "impl_sympy", sympy_c, "gcc", ["-std=c99"])]
+        objects = [compile_object(src, cc, extra) for _, _, src, cc, extra in sources]
+        symbols = [symbol for _, symbol, *_ in sources]
+        names = [name for name, *_ in sources]
+        substitutions = {"declarations": "\n".join(f"void {s}(const double *, double *);" for s in symbols),
+                         "names": ", ".join(symbols)}
+        exe, counter = build / "bench", build / "trig_counter"
+        (build / "harness.c").write_text(HARNESS % substitutions)
+        (build / "trig_counter.c").write_text(TRIG_COUNTER % substitutions)
+        # g++ links (SymForce's object needs libstdc++); the harness itself is C, -O2 like the rest.
+        subprocess.run(["g++", *FLAGS, "-x", "c", "-std=gnu99", str(build / "harness.c"), "-x", "none",
+                        *map(str, objects), "-o", str(exe), "-lm"], check=True)
+        subprocess.run(["g++", *FLAGS, "-x", "c", "-std=gnu99", str(build / "trig_counter.c"), "-x", "none",
+                        *map(str, objects), "-o", str(counter), "-lm",
+                        "-Wl,--wrap=sin,--wrap=cos,--wrap=sincos"], check=True)
         if args.keep:
             subprocess.run(["cp", "-r", str(build), args.keep], check=True)
-        run = subprocess.run([str(exe), str(args.calls), str(args.repeats)], capture_output=True, text=True)
+        agree = subprocess.run([str(exe), "agree"], capture_output=True, text=True, check=True).stdout.split()
+        differences = [float(agree[2 * i + 1]) for i in range(len(sources))]
+        if not all(d <= 1e-12 for d in differences):
+            print("implementations disagree:", dict(zip(names, differences)))
+            return 1
+        runtime_trig = {}
+        for line in subprocess.run([str(counter)], capture_output=True, text=True, check=True).stdout.splitlines():
+            i, n_sincos, n_sin, n_cos = map(int, line.split())
+            runtime_trig[i] = ", ".join(f"{n} {f}" for n, f in ((n_sincos, "sincos"), (n_sin, "sin"), (n_cos, "cos"))
+                                        if n) or "0"
+        instructions = {} if args.no_callgrind else {
+            i: callgrind_instructions(exe, symbol, i, build) for i, symbol in enumerate(symbols)}
+        run = subprocess.run([str(exe), str(args.calls), str(args.repeats), str(args.seed)],
+                             capture_output=True, text=True)
         if run.returncode:
             print(run.stdout, run.stderr)
             return 1
         times: dict[int, list[float]] = {}
-        for line in run.stdout.split("\n"):
-            if line.strip():
-                index, ns = line.split()
-                times.setdefault(int(index), []).append(float(ns))
-        medians = [statistics.median(times[i]) for i in range(len(objects))]
-        baseline = medians[1]
-        print(f"special45 reference, gcc {FLAGS[0]}, {args.calls} calls, median of {args.repeats} "
-              f"(SymPy simplify took {sympy_seconds:.1f} s)")
-        print(f"| implementation | ns/call | ratio to hand-written | libm trig calls |")
-        print("|---|---|---|---|")
-        for (name, obj), ns in zip(objects, medians):
-            only = "special45_reference" if name.startswith("generated") else None
-            print(f"| {name} | {ns:.1f} | {ns / baseline:.2f} | {trig_calls(obj, only)} |")
-    numpy_times = numpy_benchmark(sd, args.repeats)
+        for line in run.stdout.splitlines():
+            _, index, ns = line.split()
+            times.setdefault(int(index), []).append(float(ns))
+        stats = [summary(times[i]) for i in range(len(sources))]
+        base, base_instr = stats[1][0], instructions.get(1)
+        with open("/proc/loadavg") as f:
+            load = f.read().split()[0]
+        print(f"special45 reference, gcc {' '.join(FLAGS)}, pinned to cpu {cpu}, {args.calls} calls per repeat, "
+              f"{args.repeats} repeats in a random order each (seed {args.seed}), load average {load} "
+              f"(SymPy simplify took {sympy_seconds:.1f} s); all agree with the generated C to "
+              f"{max(differences):.1e}")
+        print("| implementation | median ns/call | min | IQR | ratio to hand-written | instructions/call | "
+              "ratio | libm trig calls per call | trig call sites |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for i, (name, obj) in enumerate(zip(names, objects)):
+            median, low, iqr = stats[i]
+            only = "special45_reference" if i == 0 else None
+            count = instructions.get(i)
+            counted = f"{count:.0f} | {count / base_instr:.2f}" if count else "- | -"
+            print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {median / base:.2f} | {counted} | "
+                  f"{runtime_trig[i]} | {trig_calls(obj, only)} |")
+    numpy_times, worst = numpy_benchmark(sd, args.numpy_repeats, seed=args.seed)
+    lam = summary(numpy_times["lambdify (cse=True)"])[0]
     print()
-    print("| numpy, 1e6 elements | ns/element | ratio to lambdify |")
-    print("|---|---|---|")
-    for name, ns in numpy_times.items():
-        print(f"| {name} | {ns:.1f} | {ns / numpy_times['lambdify (cse=True)']:.2f} |")
+    print(f"numpy, 1e6 elements, {args.numpy_repeats} repeats interleaved, same arrays (agree to {worst:.1e})")
+    print("| numpy, 1e6 elements | median ns/element | min | IQR | ratio to lambdify |")
+    print("|---|---|---|---|---|")
+    for name, values in numpy_times.items():
+        median, low, iqr = summary(values)
+        print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {median / lam:.2f} |")
     return 0
 
 
