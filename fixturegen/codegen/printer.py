@@ -88,11 +88,23 @@ class CodeModel:
 
 def lower(spec: FunctionSpec) -> CodeModel:
     """Hoist trig, CSE and collect everything a backend prints, deterministically."""
-    expressions = spec.output_expressions()
+    # The straight-line form where the spec gives one: its bindings are CSE'd with the outputs.
+    bindings = list(spec.bindings) if spec.structured else []
+    outputs_form = list(spec.structured) if spec.structured else spec.output_expressions()
+    expressions = [value for _, value in bindings] + outputs_form
     atoms = set()
     for expression in expressions:
         atoms |= expression.atoms(sp.sin, sp.cos)
-    angles = sorted({atom.args[0] for atom in atoms}, key=sp.default_sort_key)
+    # An angle with a constant offset (alpha3 + pi/4) gets its sin/cos from those of the variable
+    # part and exact constants: the variable part is often small (a deviation), and glibc's sincos
+    # is cheaper there, and the variable part may be an angle of its own.
+    offsets = {}  # angle -> (variable part, constant part)
+    for atom in list(atoms):
+        variable, constant = _split_offset(atom.args[0])
+        if constant != 0 and spec.split_offset_angles:
+            offsets[atom.args[0]] = (variable, constant)
+            atoms |= sp.sin(variable).atoms(sp.sin) | sp.cos(variable).atoms(sp.cos)
+    angles = sorted({atom.args[0] for atom in atoms} - set(offsets), key=sp.default_sort_key)
     for angle in angles:
         if angle.could_extract_minus_sign():  # sympy's canonical form never leaves one; be sure
             raise AssertionError(f"angle {angle} is not canonical: would print sin(-x)")
@@ -106,28 +118,46 @@ def lower(spec: FunctionSpec) -> CodeModel:
             symbol = sp.Symbol(f"{function.__name__[0]}_{names[angle]}", real=True)
             replacements[function(angle)] = symbol
             trig_symbols[symbol] = Trig(symbol.name, function.__name__, names[angle])
+    # sin/cos of an offset angle: symbols now, defined after CSE from the variable part's pair.
+    derived = []  # (symbol, definition)
+    for i, (angle, (variable, constant)) in enumerate(sorted(offsets.items(), key=lambda a: sp.default_sort_key(a[0]))):
+        s_v, c_v = (sp.sympify(f(variable)).xreplace(replacements) for f in (sp.sin, sp.cos))
+        s_c, c_c = sp.sin(constant), sp.cos(constant)
+        for function, value in ((sp.sin, c_c * s_v + s_c * c_v), (sp.cos, c_c * c_v - s_c * s_v)):
+            symbol = sp.Symbol(f"{function.__name__[0]}_q{len(compound) + i}", real=True)
+            replacements[function(angle)] = symbol
+            derived.append((symbol, sp.factor_terms(value)))
     hoisted = [expression.xreplace(replacements) for expression in expressions]
     constants = dict(spec.constants)
-    hoisted = _freeze_irrational(hoisted, constants)
+    frozen = _freeze_irrational(hoisted + [value for _, value in derived], constants)
+    hoisted, derived = frozen[:len(hoisted)], [(s, v) for (s, _), v in zip(derived, frozen[len(hoisted):])]
     temporaries, reduced = sp.cse(hoisted, symbols=sp.numbered_symbols(TEMPORARY_PREFIX, real=True),
                                   order="canonical")
-    # A temporary that is only a constant (sqrt(2)/2) is folded back into the literals that use it.
+    reduced, bound = reduced[len(bindings):], [(s, v) for (s, _), v in zip(bindings, reduced)]
+    # A temporary that is only a constant (sqrt(2)/2) is folded back into the literals that use it;
+    # a binding that CSE made a plain symbol is an alias.
     folded = {}
     kept = []
-    for symbol, expression in temporaries:
+    for symbol, expression in temporaries + bound:
         expression = expression.xreplace(folded)
-        if expression.free_symbols <= set(constants):
+        if expression.free_symbols <= set(constants) or expression.is_Symbol:
             folded[symbol] = expression
         else:
             kept.append((symbol, expression))
+    kept = _dependency_order(kept)
     # Number what is left t0, t1, ... without gaps.
     renumbered = {old: sp.Symbol(f"{TEMPORARY_PREFIX}{i}", real=True) for i, (old, _) in enumerate(kept)}
     rename = lambda e: e.xreplace(folded).xreplace(renumbered)  # noqa: E731
     temporaries = [(renumbered[old], rename(expression)) for old, expression in kept]
     reduced = [rename(expression) for expression in reduced]
+    # The offset angles' sin/cos come first (they use only trig); only those that are used.
+    referenced = set().union(*[e.free_symbols for _, e in temporaries], *[e.free_symbols for e in reduced])
+    temporaries = [(symbol, value) for symbol, value in derived if symbol in referenced] + temporaries
     # sympy's cse can leave an output equal to a temporary's expression (its -x*y post-pass).
     known = {expression: symbol for symbol, expression in temporaries}
     reduced = [known.get(expression, expression) for expression in reduced]
+    temporaries, reduced = _fewer_negations(temporaries, reduced, constants)
+    temporaries = _late(temporaries, {symbol for symbol, _ in derived})
     used = set()
     for expression in [e for _, e in temporaries] + list(reduced):
         used |= expression.free_symbols
@@ -167,6 +197,71 @@ def lower(spec: FunctionSpec) -> CodeModel:
     model.ops.sin = sum(t.function == "sin" for t in trig)
     model.ops.cos = sum(t.function == "cos" for t in trig)
     return model
+
+
+def _fewer_negations(temporaries, outputs, constants):
+    """Flip the sign of temporaries (t = -value, uses see -t) while that prints fewer negations.
+
+    Exact in IEEE arithmetic (negation, `a - b = -(b - a)`, `x*(-t) = -(x*t)`), so the results are
+    the same bits; only the unary minus instructions go."""
+    def negations(temps, outs):
+        counter = ExpressionPrinter(lambda v: "0", constants)
+        for expression in [e for _, e in temps] + outs:
+            counter.print(expression)
+        return counter.ops.neg
+
+    best = negations(temporaries, outputs)
+    improved = True
+    while improved and best:
+        improved = False
+        for symbol, _ in temporaries:
+            flip = {symbol: -symbol}
+            temps = [(s, -e if s == symbol else e.xreplace(flip)) for s, e in temporaries]
+            outs = [e.xreplace(flip) for e in outputs]
+            count = negations(temps, outs)
+            if count < best:
+                temporaries, outputs, best, improved = temps, outs, count, True
+    return temporaries, outputs
+
+
+def _late(temporaries, late):
+    """The `late` temporaries (sin/cos of offset angles) moved to just before their first use;
+    measured: gcc -O2 keeps fewer values across the sincos calls then (callgrind, special45
+    `reference`: 186 -> 167 instructions outside libm)."""
+    moved = [(s, e) for s, e in temporaries if s in late]
+    ordered = [(s, e) for s, e in temporaries if s not in late]
+    for symbol, expression in moved:
+        at = next((k for k, (_, e) in enumerate(ordered) if symbol in e.free_symbols), len(ordered))
+        ordered.insert(at, (symbol, expression))
+    return ordered
+
+
+def _dependency_order(definitions: list[tuple[sp.Symbol, sp.Expr]]) -> list[tuple[sp.Symbol, sp.Expr]]:
+    """Definitions (CSE's temporaries, then the spec's bindings) in an order where each comes after
+    what it uses: repeatedly the first whose symbols are all defined. Deterministic."""
+    pending, done, ordered = list(definitions), set(), []
+    defined = {symbol for symbol, _ in definitions}
+    while pending:
+        for k, (symbol, expression) in enumerate(pending):
+            if (expression.free_symbols & defined) <= done:
+                ordered.append(pending.pop(k))
+                done.add(symbol)
+                break
+        else:
+            raise AssertionError("cyclic definitions")
+    return ordered
+
+
+def _split_offset(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """`x + c` -> (x, c) for a constant c that is not a multiple of pi/2 (sympy folds those into
+    the function: sin(x + pi/2) is cos(x)); (angle, 0) otherwise."""
+    if not angle.is_Add:
+        return angle, sp.Integer(0)
+    constant = sp.Add(*[a for a in angle.args if a.is_number])
+    variable = angle - constant
+    if constant == 0 or variable == 0:
+        return angle, sp.Integer(0)
+    return variable, constant
 
 
 def _freeze_irrational(expressions: list[sp.Expr], constants: dict) -> list[sp.Expr]:

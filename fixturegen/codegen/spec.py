@@ -59,6 +59,14 @@ class FunctionSpec:
     #: Symbols that stand for exact constants (earth rate): kept symbolic so that sympy does not
     #: distribute them over sums, printed as literals.
     constants: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
+    #: Optional straight-line form of the outputs: `structured` (flattened like the outputs) over
+    #: the symbols of `bindings` (symbol, value; each value over earlier symbols). The outputs'
+    #: `value`s stay the closed forms; lowering prints this form where it is given.
+    bindings: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
+    structured: tuple[sp.Expr, ...] = ()
+    #: sin/cos of `x + c` (c constant) from those of x (printer.lower); off where the float build's
+    #: accuracy has no room for the extra rounding (reference_jacobian's df_B_ddev: 2.02e-6 > 2e-6).
+    split_offset_angles: bool = True
 
     def input_symbols(self) -> list[sp.Symbol]:
         return [s for argument in self.inputs for s in argument.value]
@@ -84,6 +92,48 @@ def rotate(simple: SimpleChain, vector: sp.Matrix) -> sp.Matrix:
     """`C v` for the chain's matrix C, one elementary factor at a time, then the permutation."""
     for rotation in simple.rotations:
         vector = rotation.matrix() * vector
+    return sp.Matrix(simple.permutation) * vector
+
+
+class Bindings:
+    """Straight-line code under construction: `bind(value)` names a value `_v<k>`.
+
+    sympy flattens products (`c*(s*g)` is `c*s*g`), after which CSE no longer sees the rotation
+    nesting; naming each rotated component keeps it, 4 multiplies and 2 adds per factor. Signs are
+    kept out of the names (`-(a*b)` is bound as `a*b` and used as `-_v`), so that they become
+    subtractions in the next factor instead of negations.
+    """
+
+    def __init__(self) -> None:
+        self.items: list[tuple[sp.Symbol, sp.Expr]] = []
+
+    def bind(self, value: sp.Expr, keep_sign: bool = False) -> sp.Expr:
+        value = sp.sympify(value)
+        negated_atom = value.is_Mul and len(value.args) == 2 and value.args[0] == -1 and value.args[1].is_Atom
+        if value.is_Atom or (negated_atom and not keep_sign):
+            return value
+        if not keep_sign and value.could_extract_minus_sign():
+            return -self.bind(-value)
+        symbol = sp.Symbol(f"_v{len(self.items)}", real=True)
+        self.items.append((symbol, value))
+        return symbol
+
+    def closed(self, expression: sp.Expr) -> sp.Expr:
+        """The expression with every binding put in."""
+        for symbol, value in reversed(self.items):
+            expression = expression.xreplace({symbol: value})
+        return expression
+
+
+def rotate_bound(simple: SimpleChain, vector: sp.Matrix, bindings: Bindings) -> sp.Matrix:
+    """`rotate`, with each component named after each factor but the last (bindings.closed of the
+    result is rotate's closed form). The starting components are named as they are: `-g` once,
+    rather than a negation in every product that uses it."""
+    vector = sp.Matrix([bindings.bind(e, keep_sign=True) for e in vector])
+    for k, rotation in enumerate(simple.rotations):
+        vector = rotation.matrix() * vector
+        if k + 1 < len(simple.rotations):
+            vector = sp.Matrix([bindings.bind(e) for e in vector])
     return sp.Matrix(simple.permutation) * vector
 
 
@@ -122,6 +172,14 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
     simple = sd.simple["C_N_X"]
     f_B = -G * rotate(simple, sp.Matrix([0, 0, 1]))
     w_B = OMEGA_SYMBOL * rotate(simple, sp.Matrix([sp.cos(LAT), 0, -sp.sin(LAT)]))
+    # `reference` is printed from the straight-line form: every rotation 4 multiplies and 2 adds,
+    # Omega enters at the start (2 multiplies instead of 3). g stays at the end: entering at the
+    # start too would save one more multiply but round f_B three more times, which the float
+    # build's accuracy (2e-6 m/s^2) does not leave room for.
+    bindings = Bindings()
+    f_bound = -G * rotate_bound(simple, sp.Matrix([0, 0, 1]), bindings)
+    w_bound = rotate_bound(simple, sp.Matrix([OMEGA_SYMBOL * sp.cos(LAT), 0, -OMEGA_SYMBOL * sp.sin(LAT)]),
+                           bindings)
     correction = sd.fixture.simple["C_B_X"].matrix()
     dcm = simple.matrix()
     u_tilt = chain_rate_axes(simple, TILT)
@@ -138,7 +196,7 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
         FunctionSpec("reference", "Reference values of a static test: specific force and earth rate in X.",
                      (tilt, index, azimuth, lat, g) + dev,
                      (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc)),
-                     earth_rate),
+                     earth_rate, tuple(bindings.items), tuple(f_bound) + tuple(w_bound)),
         FunctionSpec("rate_axes", "Table-rate terms of rate tests: body angular velocity per unit table "
                      "rate about each table axis; the gyros sense w_B + rate * u_axis.",
                      (tilt, index) + dev,
@@ -155,5 +213,5 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
             (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc),
              _output("df_B_ddev", jac_f, "m/s^2/rad", "d f_B / d deviations, row-major 3 x n"),
              _output("dw_B_ddev", jac_w, "rad/s/rad", "d w_B / d deviations, row-major 3 x n")),
-            earth_rate))
+            earth_rate, split_offset_angles=False))
     return functions

@@ -16,7 +16,7 @@
  * Total ops per function (sin/cos pairs / distinct angles):
  *   flat_correction              3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos); 1/1
  *   flat_dcm                     26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos); 3/3
- *   flat_reference               33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
+ *   flat_reference               32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
  *   flat_rate_axes               5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); 1/1
  *   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
  */
@@ -77,7 +77,7 @@ void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg
     C_N_X[8] = s_q0*s_tilt;
 }
 
-/* Reference values of a static test: specific force and earth rate in X. Total ops: 33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos). */
+/* Reference values of a static test: specific force and earth rate in X. Total ops: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos). */
 void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[1], fg_real f_B[3], fg_real w_B[3])
 {
     const fg_real alpha = deviations[0];
@@ -90,16 +90,19 @@ void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, co
     const fg_real c_tilt = FG_COS(tilt);
     const fg_real s_q0 = FG_SIN(q0);
     const fg_real c_q0 = FG_COS(q0);
-    const fg_real t0 = s_tilt*g;
-    const fg_real t1 = c_lat*s_A;
-    const fg_real t2 = c_A*c_lat;
-    const fg_real t3 = -(c_tilt*t1) - (s_lat*s_tilt);
+    const fg_real t0 = -(s_tilt*g);
+    const fg_real t1 = FG_C(7.2921150000000000e-5)*c_lat;
+    const fg_real t2 = -(FG_C(7.2921150000000000e-5)*s_lat);
+    const fg_real t3 = c_A*t1;
+    const fg_real t4 = s_A*t1;
+    const fg_real t5 = (s_tilt*t2) - (c_tilt*t4);
+    const fg_real t6 = (c_tilt*t2) + (s_tilt*t4);
     f_B[0] = c_tilt*g;
-    f_B[1] = -(c_q0*t0);
-    f_B[2] = -(s_q0*t0);
-    w_B[0] = FG_C(7.2921150000000000e-5)*((c_tilt*s_lat) - (s_tilt*t1));
-    w_B[1] = FG_C(7.2921150000000000e-5)*((c_q0*t3) - (s_q0*t2));
-    w_B[2] = FG_C(7.2921150000000000e-5)*((c_q0*t2) + (s_q0*t3));
+    f_B[1] = c_q0*t0;
+    f_B[2] = s_q0*t0;
+    w_B[0] = -t6;
+    w_B[1] = (c_q0*t5) - (s_q0*t3);
+    w_B[2] = (c_q0*t3) + (s_q0*t5);
 }
 
 /* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos). */

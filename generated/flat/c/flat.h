@@ -16,7 +16,7 @@
  * Total ops per function (sin/cos pairs / distinct angles):
  *   flat_correction              3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos); 1/1
  *   flat_dcm                     26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos); 3/3
- *   flat_reference               33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
+ *   flat_reference               32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
  *   flat_rate_axes               5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); 1/1
  *   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
  *
@@ -88,7 +88,7 @@ void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg
  *   f_B         [3] m/s^2            specific force sensed at rest in the body frame X: -C_N^X [0, 0, g]
  *   w_B         [3] rad/s            earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat]
 
- * Total ops: 33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos)
+ * Total ops: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos)
  */
 #define FLAT_REFERENCE_F_B_SIZE 3
 #define FLAT_REFERENCE_W_B_SIZE 3

@@ -15,7 +15,7 @@
 # Total ops per function (sin/cos pairs / distinct angles):
 #   flat_correction              3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos); 1/1
 #   flat_dcm                     26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos); 3/3
-#   flat_reference               33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
+#   flat_reference               32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
 #   flat_rate_axes               5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); 1/1
 #   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
 """CasADi functions of station 'flat', built from the same expressions as the C and numpy code.
@@ -60,7 +60,7 @@ def _dcm(tilt, index, A, deviations):
 
 
 def _reference(tilt, index, A, lat, g, deviations):
-    """Reference values of a static test: specific force and earth rate in X. Total ops: 33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos)"""
+    """Reference values of a static test: specific force and earth rate in X. Total ops: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos)"""
     alpha = deviations[0]
     q0 = alpha + index
     s_A = ca.sin(A)
@@ -71,12 +71,15 @@ def _reference(tilt, index, A, lat, g, deviations):
     c_tilt = ca.cos(tilt)
     s_q0 = ca.sin(q0)
     c_q0 = ca.cos(q0)
-    t0 = s_tilt*g
-    t1 = c_lat*s_A
-    t2 = c_A*c_lat
-    t3 = -c_tilt*t1 - s_lat*s_tilt
-    f_B = ca.vertcat(ca.horzcat(ca.SX(c_tilt*g)), ca.horzcat(ca.SX(-c_q0*t0)), ca.horzcat(ca.SX(-s_q0*t0)))
-    w_B = ca.vertcat(ca.horzcat(ca.SX(7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t1))), ca.horzcat(ca.SX(7.2921150000000000e-5*(c_q0*t3 - s_q0*t2))), ca.horzcat(ca.SX(7.2921150000000000e-5*(c_q0*t2 + s_q0*t3))))
+    t0 = -s_tilt*g
+    t1 = 7.2921150000000000e-5*c_lat
+    t2 = -7.2921150000000000e-5*s_lat
+    t3 = c_A*t1
+    t4 = s_A*t1
+    t5 = s_tilt*t2 - c_tilt*t4
+    t6 = c_tilt*t2 + s_tilt*t4
+    f_B = ca.vertcat(ca.horzcat(ca.SX(c_tilt*g)), ca.horzcat(ca.SX(c_q0*t0)), ca.horzcat(ca.SX(s_q0*t0)))
+    w_B = ca.vertcat(ca.horzcat(ca.SX(-t6)), ca.horzcat(ca.SX(c_q0*t5 - s_q0*t3)), ca.horzcat(ca.SX(c_q0*t3 + s_q0*t5)))
     return f_B, w_B
 
 

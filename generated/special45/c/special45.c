@@ -14,11 +14,11 @@
  *   f_B = -C_N^X [0, 0, g],  w_B = C_N^X Omega [cos lat, 0, -sin lat],  Omega = 7.2921150000000000e-5 rad/s
  *
  * Total ops per function (sin/cos pairs / distinct angles):
- *   special45_correction         20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
- *   special45_dcm                64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos); 5/5
- *   special45_reference          63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
- *   special45_rate_axes          19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
- *   special45_reference_jacobian 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos); 6/6
+ *   special45_correction         23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
+ *   special45_dcm                66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); 5/5
+ *   special45_reference          65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
+ *   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
+ *   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
  */
 #include "special45.h"
 
@@ -34,18 +34,19 @@
 #define FG_COS(x) cos(x)
 #endif
 
-/* Correction matrix C_B^X of the fixture (identity at zero deviations). Total ops: 20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos). */
+/* Correction matrix C_B^X of the fixture (identity at zero deviations). Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos). */
 void special45_correction(const fg_real deviations[2], fg_real C_B_X[9])
 {
     const fg_real alpha2 = deviations[0];
     const fg_real alpha3 = deviations[1];
-    const fg_real q0 = alpha3 + FG_C(7.8539816339744831e-1);
     const fg_real s_alpha2 = FG_SIN(alpha2);
     const fg_real c_alpha2 = FG_COS(alpha2);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
+    const fg_real s_alpha3 = FG_SIN(alpha3);
+    const fg_real c_alpha3 = FG_COS(alpha3);
     const fg_real t0 = FG_C(7.0710678118654752e-1)*s_alpha2;
+    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
     const fg_real t1 = FG_C(7.0710678118654752e-1)*s_q0;
+    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
     const fg_real t2 = FG_C(7.0710678118654752e-1)*c_q0;
     const fg_real t3 = c_alpha2*t2;
     const fg_real t4 = c_alpha2*t1;
@@ -60,22 +61,21 @@ void special45_correction(const fg_real deviations[2], fg_real C_B_X[9])
     C_B_X[8] = t2 + t4;
 }
 
-/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. Total ops: 64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos). */
+/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos). */
 void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg_real deviations[2], fg_real C_N_X[9])
 {
     const fg_real alpha2 = deviations[0];
     const fg_real alpha3 = deviations[1];
-    const fg_real q0 = alpha3 + FG_C(7.8539816339744831e-1);
     const fg_real s_A = FG_SIN(A);
     const fg_real c_A = FG_COS(A);
     const fg_real s_alpha2 = FG_SIN(alpha2);
     const fg_real c_alpha2 = FG_COS(alpha2);
+    const fg_real s_alpha3 = FG_SIN(alpha3);
+    const fg_real c_alpha3 = FG_COS(alpha3);
     const fg_real s_index = FG_SIN(index);
     const fg_real c_index = FG_COS(index);
     const fg_real s_tilt = FG_SIN(tilt);
     const fg_real c_tilt = FG_COS(tilt);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
     const fg_real t0 = s_alpha2*s_tilt;
     const fg_real t1 = c_A*c_index;
     const fg_real t2 = s_A*s_index;
@@ -87,70 +87,78 @@ void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, con
     const fg_real t8 = -(c_tilt*t4) - t5;
     const fg_real t9 = (s_A*t7) - (s_alpha2*t3);
     const fg_real t10 = (c_tilt*t1) - t2;
-    const fg_real t11 = -(c_A*t7) - (s_alpha2*t6);
+    const fg_real t11 = (c_A*t7) + (s_alpha2*t6);
     const fg_real t12 = c_index*s_tilt;
     const fg_real t13 = (c_alpha2*c_tilt) - (s_index*t0);
+    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
+    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
     C_N_X[0] = (c_alpha2*t3) + (s_A*t0);
     C_N_X[1] = (c_alpha2*t6) - (c_A*t0);
     C_N_X[2] = (c_tilt*s_alpha2) + (s_index*t7);
     C_N_X[3] = (s_q0*t8) - (c_q0*t9);
-    C_N_X[4] = (s_q0*t10) - (c_q0*t11);
+    C_N_X[4] = (c_q0*t11) + (s_q0*t10);
     C_N_X[5] = (s_q0*t12) - (c_q0*t13);
     C_N_X[6] = (c_q0*t8) + (s_q0*t9);
-    C_N_X[7] = (c_q0*t10) + (s_q0*t11);
+    C_N_X[7] = (c_q0*t10) - (s_q0*t11);
     C_N_X[8] = (c_q0*t12) + (s_q0*t13);
 }
 
-/* Reference values of a static test: specific force and earth rate in X. Total ops: 63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos). */
+/* Reference values of a static test: specific force and earth rate in X. Total ops: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos). */
 void special45_reference(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[2], fg_real f_B[3], fg_real w_B[3])
 {
     const fg_real alpha2 = deviations[0];
     const fg_real alpha3 = deviations[1];
-    const fg_real q0 = alpha3 + FG_C(7.8539816339744831e-1);
     const fg_real s_A = FG_SIN(A);
     const fg_real c_A = FG_COS(A);
     const fg_real s_alpha2 = FG_SIN(alpha2);
     const fg_real c_alpha2 = FG_COS(alpha2);
+    const fg_real s_alpha3 = FG_SIN(alpha3);
+    const fg_real c_alpha3 = FG_COS(alpha3);
     const fg_real s_index = FG_SIN(index);
     const fg_real c_index = FG_COS(index);
     const fg_real s_lat = FG_SIN(lat);
     const fg_real c_lat = FG_COS(lat);
     const fg_real s_tilt = FG_SIN(tilt);
     const fg_real c_tilt = FG_COS(tilt);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
     const fg_real t0 = s_index*s_tilt;
     const fg_real t1 = c_index*s_tilt;
-    const fg_real t2 = (c_alpha2*c_tilt) - (s_alpha2*t0);
-    const fg_real t3 = c_lat*s_A;
-    const fg_real t4 = (s_tilt*t3) - (c_tilt*s_lat);
-    const fg_real t5 = c_A*c_lat;
-    const fg_real t6 = -(c_tilt*t3) - (s_lat*s_tilt);
-    const fg_real t7 = (c_index*t5) + (s_index*t6);
-    const fg_real t8 = (c_index*t6) - (s_index*t5);
-    const fg_real t9 = (c_alpha2*t4) - (s_alpha2*t7);
-    f_B[0] = -(g*((c_alpha2*t0) + (c_tilt*s_alpha2)));
-    f_B[1] = -(g*((s_q0*t1) - (c_q0*t2)));
-    f_B[2] = -(g*((c_q0*t1) + (s_q0*t2)));
-    w_B[0] = FG_C(7.2921150000000000e-5)*((c_alpha2*t7) + (s_alpha2*t4));
-    w_B[1] = FG_C(7.2921150000000000e-5)*((s_q0*t8) - (c_q0*t9));
-    w_B[2] = FG_C(7.2921150000000000e-5)*((c_q0*t8) + (s_q0*t9));
+    const fg_real t2 = (c_alpha2*t0) + (c_tilt*s_alpha2);
+    const fg_real t3 = (c_alpha2*c_tilt) - (s_alpha2*t0);
+    const fg_real t4 = FG_C(7.2921150000000000e-5)*c_lat;
+    const fg_real t5 = -(FG_C(7.2921150000000000e-5)*s_lat);
+    const fg_real t6 = c_A*t4;
+    const fg_real t7 = s_A*t4;
+    const fg_real t8 = (s_tilt*t5) - (c_tilt*t7);
+    const fg_real t9 = (c_tilt*t5) + (s_tilt*t7);
+    const fg_real t10 = (c_index*t6) + (s_index*t8);
+    const fg_real t11 = (c_index*t8) - (s_index*t6);
+    const fg_real t12 = (c_alpha2*t10) + (s_alpha2*t9);
+    const fg_real t13 = (c_alpha2*t9) - (s_alpha2*t10);
+    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
+    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
+    f_B[0] = -(t2*g);
+    f_B[1] = -(g*((s_q0*t1) - (c_q0*t3)));
+    f_B[2] = -(g*((c_q0*t1) + (s_q0*t3)));
+    w_B[0] = t12;
+    w_B[1] = (s_q0*t11) - (c_q0*t13);
+    w_B[2] = (c_q0*t11) + (s_q0*t13);
 }
 
-/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos). */
+/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos). */
 void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real deviations[2], fg_real u_tilt[3], fg_real u_index[3])
 {
     (void)tilt; /* unused here; every station's rate_axes takes the same inputs */
     const fg_real alpha2 = deviations[0];
     const fg_real alpha3 = deviations[1];
-    const fg_real q0 = alpha3 + FG_C(7.8539816339744831e-1);
     const fg_real s_alpha2 = FG_SIN(alpha2);
     const fg_real c_alpha2 = FG_COS(alpha2);
+    const fg_real s_alpha3 = FG_SIN(alpha3);
+    const fg_real c_alpha3 = FG_COS(alpha3);
     const fg_real s_index = FG_SIN(index);
     const fg_real c_index = FG_COS(index);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
     const fg_real t0 = c_index*s_alpha2;
+    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
+    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
     u_tilt[0] = c_alpha2*c_index;
     u_tilt[1] = (c_q0*t0) - (s_index*s_q0);
     u_tilt[2] = -(c_q0*s_index) - (s_q0*t0);
@@ -159,7 +167,7 @@ void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real 
     u_index[2] = c_alpha2*s_q0;
 }
 
-/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). Total ops: 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos). */
+/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). Total ops: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos). */
 void special45_reference_jacobian(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[2], fg_real f_B[3], fg_real w_B[3], fg_real df_B_ddev[6], fg_real dw_B_ddev[6])
 {
     const fg_real alpha2 = deviations[0];
@@ -180,9 +188,9 @@ void special45_reference_jacobian(const fg_real tilt, const fg_real index, const
     const fg_real t0 = s_index*s_tilt;
     const fg_real t1 = (c_alpha2*t0) + (c_tilt*s_alpha2);
     const fg_real t2 = c_index*s_tilt;
-    const fg_real t3 = (c_alpha2*c_tilt) - (s_alpha2*t0);
-    const fg_real t4 = (s_q0*t2) - (c_q0*t3);
-    const fg_real t5 = -(g*((c_q0*t2) + (s_q0*t3)));
+    const fg_real t3 = (s_alpha2*t0) - (c_alpha2*c_tilt);
+    const fg_real t4 = (c_q0*t3) + (s_q0*t2);
+    const fg_real t5 = -(g*((c_q0*t2) - (s_q0*t3)));
     const fg_real t6 = c_lat*s_A;
     const fg_real t7 = (s_tilt*t6) - (c_tilt*s_lat);
     const fg_real t8 = c_A*c_lat;
@@ -194,14 +202,14 @@ void special45_reference_jacobian(const fg_real tilt, const fg_real index, const
     const fg_real t14 = (c_q0*t13) - (s_q0*t12);
     const fg_real t15 = FG_C(7.2921150000000000e-5)*((c_q0*t12) + (s_q0*t13));
     const fg_real t16 = -(t1*g);
-    const fg_real t17 = -(FG_C(7.2921150000000000e-5)*t11);
+    const fg_real t17 = FG_C(7.2921150000000000e-5)*t11;
     f_B[0] = t16;
     f_B[1] = -(t4*g);
     f_B[2] = t5;
     w_B[0] = FG_C(7.2921150000000000e-5)*t11;
     w_B[1] = -(FG_C(7.2921150000000000e-5)*t14);
     w_B[2] = t15;
-    df_B_ddev[0] = -(t3*g);
+    df_B_ddev[0] = t3*g;
     df_B_ddev[1] = FG_C(0.0);
     df_B_ddev[2] = c_q0*t16;
     df_B_ddev[3] = t5;
@@ -209,8 +217,8 @@ void special45_reference_jacobian(const fg_real tilt, const fg_real index, const
     df_B_ddev[5] = t4*g;
     dw_B_ddev[0] = FG_C(7.2921150000000000e-5)*t13;
     dw_B_ddev[1] = FG_C(0.0);
-    dw_B_ddev[2] = -(c_q0*t17);
+    dw_B_ddev[2] = c_q0*t17;
     dw_B_ddev[3] = t15;
-    dw_B_ddev[4] = s_q0*t17;
+    dw_B_ddev[4] = -(s_q0*t17);
     dw_B_ddev[5] = FG_C(7.2921150000000000e-5)*t14;
 }

@@ -14,11 +14,11 @@
  *   f_B = -C_N^X [0, 0, g],  w_B = C_N^X Omega [cos lat, 0, -sin lat],  Omega = 7.2921150000000000e-5 rad/s
  *
  * Total ops per function (sin/cos pairs / distinct angles):
- *   special45_correction         20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
- *   special45_dcm                64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos); 5/5
- *   special45_reference          63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
- *   special45_rate_axes          19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
- *   special45_reference_jacobian 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos); 6/6
+ *   special45_correction         23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
+ *   special45_dcm                66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); 5/5
+ *   special45_reference          65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
+ *   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
+ *   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
  *
  * C99. Define FIXTUREGEN_FLOAT before including (or on the command line) for a float build:
  * fg_real is then float, and the code calls sinf/cosf with F-suffixed literals throughout.
@@ -56,7 +56,7 @@ extern "C" {
  * Outputs (caller-owned arrays, row-major):
  *   C_B_X       [3x3] 1                correction DCM C_B^X, row-major
 
- * Total ops: 20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos)
+ * Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos)
  */
 #define SPECIAL45_CORRECTION_C_B_X_SIZE 9
 void special45_correction(const fg_real deviations[2], fg_real C_B_X[9]);
@@ -71,7 +71,7 @@ void special45_correction(const fg_real deviations[2], fg_real C_B_X[9]);
  * Outputs (caller-owned arrays, row-major):
  *   C_N_X       [3x3] 1                DCM C_N^X, row-major
 
- * Total ops: 64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos)
+ * Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos)
  */
 #define SPECIAL45_DCM_C_N_X_SIZE 9
 void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg_real deviations[2], fg_real C_N_X[9]);
@@ -89,7 +89,7 @@ void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, con
  *   f_B         [3] m/s^2            specific force sensed at rest in the body frame X: -C_N^X [0, 0, g]
  *   w_B         [3] rad/s            earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat]
 
- * Total ops: 63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos)
+ * Total ops: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos)
  */
 #define SPECIAL45_REFERENCE_F_B_SIZE 3
 #define SPECIAL45_REFERENCE_W_B_SIZE 3
@@ -105,7 +105,7 @@ void special45_reference(const fg_real tilt, const fg_real index, const fg_real 
  *   u_tilt      [3] rad/s per rad/s  body rate per unit tilt-axis rate
  *   u_index     [3] rad/s per rad/s  body rate per unit index-axis rate
 
- * Total ops: 19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos)
+ * Total ops: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos)
  */
 #define SPECIAL45_RATE_AXES_U_TILT_SIZE 3
 #define SPECIAL45_RATE_AXES_U_INDEX_SIZE 3
@@ -126,7 +126,7 @@ void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real 
  *   df_B_ddev   [3x2] m/s^2/rad        d f_B / d deviations, row-major 3 x n
  *   dw_B_ddev   [3x2] rad/s/rad        d w_B / d deviations, row-major 3 x n
 
- * Total ops: 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos)
+ * Total ops: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos)
  */
 #define SPECIAL45_REFERENCE_JACOBIAN_F_B_SIZE 3
 #define SPECIAL45_REFERENCE_JACOBIAN_W_B_SIZE 3

@@ -13,11 +13,11 @@
 #   f_B = -C_N^X [0, 0, g],  w_B = C_N^X Omega [cos lat, 0, -sin lat],  Omega = 7.2921150000000000e-5 rad/s
 #
 # Total ops per function (sin/cos pairs / distinct angles):
-#   special45_correction         20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
-#   special45_dcm                64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos); 5/5
-#   special45_reference          63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
-#   special45_rate_axes          19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
-#   special45_reference_jacobian 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos); 6/6
+#   special45_correction         23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
+#   special45_dcm                66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); 5/5
+#   special45_reference          65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
+#   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
+#   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
 """CasADi functions of station 'special45', built from the same expressions as the C and numpy code.
 
 `functions()` returns a dict of `casadi.Function` (SX) with named inputs and outputs, ready to
@@ -33,16 +33,17 @@ DEVIATIONS = ("alpha2","alpha3",)
 
 
 def _correction(deviations):
-    """Correction matrix C_B^X of the fixture (identity at zero deviations). Total ops: 20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos)"""
+    """Correction matrix C_B^X of the fixture (identity at zero deviations). Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos)"""
     alpha2 = deviations[0]
     alpha3 = deviations[1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_alpha2 = ca.sin(alpha2)
     c_alpha2 = ca.cos(alpha2)
-    s_q0 = ca.sin(q0)
-    c_q0 = ca.cos(q0)
+    s_alpha3 = ca.sin(alpha3)
+    c_alpha3 = ca.cos(alpha3)
     t0 = 7.0710678118654752e-1*s_alpha2
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
     t1 = 7.0710678118654752e-1*s_q0
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     t2 = 7.0710678118654752e-1*c_q0
     t3 = c_alpha2*t2
     t4 = c_alpha2*t1
@@ -51,20 +52,19 @@ def _correction(deviations):
 
 
 def _dcm(tilt, index, A, deviations):
-    """Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. Total ops: 64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos)"""
+    """Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos)"""
     alpha2 = deviations[0]
     alpha3 = deviations[1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_A = ca.sin(A)
     c_A = ca.cos(A)
     s_alpha2 = ca.sin(alpha2)
     c_alpha2 = ca.cos(alpha2)
+    s_alpha3 = ca.sin(alpha3)
+    c_alpha3 = ca.cos(alpha3)
     s_index = ca.sin(index)
     c_index = ca.cos(index)
     s_tilt = ca.sin(tilt)
     c_tilt = ca.cos(tilt)
-    s_q0 = ca.sin(q0)
-    c_q0 = ca.cos(q0)
     t0 = s_alpha2*s_tilt
     t1 = c_A*c_index
     t2 = s_A*s_index
@@ -76,64 +76,72 @@ def _dcm(tilt, index, A, deviations):
     t8 = -c_tilt*t4 - t5
     t9 = s_A*t7 - s_alpha2*t3
     t10 = c_tilt*t1 - t2
-    t11 = -c_A*t7 - s_alpha2*t6
+    t11 = c_A*t7 + s_alpha2*t6
     t12 = c_index*s_tilt
     t13 = c_alpha2*c_tilt - s_index*t0
-    C_N_X = ca.vertcat(ca.horzcat(ca.SX(c_alpha2*t3 + s_A*t0), ca.SX(c_alpha2*t6 - c_A*t0), ca.SX(c_tilt*s_alpha2 + s_index*t7)), ca.horzcat(ca.SX(s_q0*t8 - c_q0*t9), ca.SX(s_q0*t10 - c_q0*t11), ca.SX(s_q0*t12 - c_q0*t13)), ca.horzcat(ca.SX(c_q0*t8 + s_q0*t9), ca.SX(c_q0*t10 + s_q0*t11), ca.SX(c_q0*t12 + s_q0*t13)))
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+    C_N_X = ca.vertcat(ca.horzcat(ca.SX(c_alpha2*t3 + s_A*t0), ca.SX(c_alpha2*t6 - c_A*t0), ca.SX(c_tilt*s_alpha2 + s_index*t7)), ca.horzcat(ca.SX(s_q0*t8 - c_q0*t9), ca.SX(c_q0*t11 + s_q0*t10), ca.SX(s_q0*t12 - c_q0*t13)), ca.horzcat(ca.SX(c_q0*t8 + s_q0*t9), ca.SX(c_q0*t10 - s_q0*t11), ca.SX(c_q0*t12 + s_q0*t13)))
     return C_N_X,
 
 
 def _reference(tilt, index, A, lat, g, deviations):
-    """Reference values of a static test: specific force and earth rate in X. Total ops: 63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos)"""
+    """Reference values of a static test: specific force and earth rate in X. Total ops: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos)"""
     alpha2 = deviations[0]
     alpha3 = deviations[1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_A = ca.sin(A)
     c_A = ca.cos(A)
     s_alpha2 = ca.sin(alpha2)
     c_alpha2 = ca.cos(alpha2)
+    s_alpha3 = ca.sin(alpha3)
+    c_alpha3 = ca.cos(alpha3)
     s_index = ca.sin(index)
     c_index = ca.cos(index)
     s_lat = ca.sin(lat)
     c_lat = ca.cos(lat)
     s_tilt = ca.sin(tilt)
     c_tilt = ca.cos(tilt)
-    s_q0 = ca.sin(q0)
-    c_q0 = ca.cos(q0)
     t0 = s_index*s_tilt
     t1 = c_index*s_tilt
-    t2 = c_alpha2*c_tilt - s_alpha2*t0
-    t3 = c_lat*s_A
-    t4 = s_tilt*t3 - c_tilt*s_lat
-    t5 = c_A*c_lat
-    t6 = -c_tilt*t3 - s_lat*s_tilt
-    t7 = c_index*t5 + s_index*t6
-    t8 = c_index*t6 - s_index*t5
-    t9 = c_alpha2*t4 - s_alpha2*t7
-    f_B = ca.vertcat(ca.horzcat(ca.SX(-g*(c_alpha2*t0 + c_tilt*s_alpha2))), ca.horzcat(ca.SX(-g*(s_q0*t1 - c_q0*t2))), ca.horzcat(ca.SX(-g*(c_q0*t1 + s_q0*t2))))
-    w_B = ca.vertcat(ca.horzcat(ca.SX(7.2921150000000000e-5*(c_alpha2*t7 + s_alpha2*t4))), ca.horzcat(ca.SX(7.2921150000000000e-5*(s_q0*t8 - c_q0*t9))), ca.horzcat(ca.SX(7.2921150000000000e-5*(c_q0*t8 + s_q0*t9))))
+    t2 = c_alpha2*t0 + c_tilt*s_alpha2
+    t3 = c_alpha2*c_tilt - s_alpha2*t0
+    t4 = 7.2921150000000000e-5*c_lat
+    t5 = -7.2921150000000000e-5*s_lat
+    t6 = c_A*t4
+    t7 = s_A*t4
+    t8 = s_tilt*t5 - c_tilt*t7
+    t9 = c_tilt*t5 + s_tilt*t7
+    t10 = c_index*t6 + s_index*t8
+    t11 = c_index*t8 - s_index*t6
+    t12 = c_alpha2*t10 + s_alpha2*t9
+    t13 = c_alpha2*t9 - s_alpha2*t10
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+    f_B = ca.vertcat(ca.horzcat(ca.SX(-t2*g)), ca.horzcat(ca.SX(-g*(s_q0*t1 - c_q0*t3))), ca.horzcat(ca.SX(-g*(c_q0*t1 + s_q0*t3))))
+    w_B = ca.vertcat(ca.horzcat(ca.SX(t12)), ca.horzcat(ca.SX(s_q0*t11 - c_q0*t13)), ca.horzcat(ca.SX(c_q0*t11 + s_q0*t13)))
     return f_B, w_B
 
 
 def _rate_axes(tilt, index, deviations):
-    """Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos)"""
+    """Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos)"""
     alpha2 = deviations[0]
     alpha3 = deviations[1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_alpha2 = ca.sin(alpha2)
     c_alpha2 = ca.cos(alpha2)
+    s_alpha3 = ca.sin(alpha3)
+    c_alpha3 = ca.cos(alpha3)
     s_index = ca.sin(index)
     c_index = ca.cos(index)
-    s_q0 = ca.sin(q0)
-    c_q0 = ca.cos(q0)
     t0 = c_index*s_alpha2
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     u_tilt = ca.vertcat(ca.horzcat(ca.SX(c_alpha2*c_index)), ca.horzcat(ca.SX(c_q0*t0 - s_index*s_q0)), ca.horzcat(ca.SX(-c_q0*s_index - s_q0*t0)))
     u_index = ca.vertcat(ca.horzcat(ca.SX(s_alpha2)), ca.horzcat(ca.SX(-c_alpha2*c_q0)), ca.horzcat(ca.SX(c_alpha2*s_q0)))
     return u_tilt, u_index
 
 
 def _reference_jacobian(tilt, index, A, lat, g, deviations):
-    """Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). Total ops: 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos)"""
+    """Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). Total ops: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos)"""
     alpha2 = deviations[0]
     alpha3 = deviations[1]
     q0 = alpha3 + 7.8539816339744831e-1
@@ -152,9 +160,9 @@ def _reference_jacobian(tilt, index, A, lat, g, deviations):
     t0 = s_index*s_tilt
     t1 = c_alpha2*t0 + c_tilt*s_alpha2
     t2 = c_index*s_tilt
-    t3 = c_alpha2*c_tilt - s_alpha2*t0
-    t4 = s_q0*t2 - c_q0*t3
-    t5 = -g*(c_q0*t2 + s_q0*t3)
+    t3 = s_alpha2*t0 - c_alpha2*c_tilt
+    t4 = c_q0*t3 + s_q0*t2
+    t5 = -g*(c_q0*t2 - s_q0*t3)
     t6 = c_lat*s_A
     t7 = s_tilt*t6 - c_tilt*s_lat
     t8 = c_A*c_lat
@@ -166,11 +174,11 @@ def _reference_jacobian(tilt, index, A, lat, g, deviations):
     t14 = c_q0*t13 - s_q0*t12
     t15 = 7.2921150000000000e-5*(c_q0*t12 + s_q0*t13)
     t16 = -t1*g
-    t17 = -7.2921150000000000e-5*t11
+    t17 = 7.2921150000000000e-5*t11
     f_B = ca.vertcat(ca.horzcat(ca.SX(t16)), ca.horzcat(ca.SX(-t4*g)), ca.horzcat(ca.SX(t5)))
     w_B = ca.vertcat(ca.horzcat(ca.SX(7.2921150000000000e-5*t11)), ca.horzcat(ca.SX(-7.2921150000000000e-5*t14)), ca.horzcat(ca.SX(t15)))
-    df_B_ddev = ca.vertcat(ca.horzcat(ca.SX(-t3*g), ca.SX(0.0)), ca.horzcat(ca.SX(c_q0*t16), ca.SX(t5)), ca.horzcat(ca.SX(-s_q0*t16), ca.SX(t4*g)))
-    dw_B_ddev = ca.vertcat(ca.horzcat(ca.SX(7.2921150000000000e-5*t13), ca.SX(0.0)), ca.horzcat(ca.SX(-c_q0*t17), ca.SX(t15)), ca.horzcat(ca.SX(s_q0*t17), ca.SX(7.2921150000000000e-5*t14)))
+    df_B_ddev = ca.vertcat(ca.horzcat(ca.SX(t3*g), ca.SX(0.0)), ca.horzcat(ca.SX(c_q0*t16), ca.SX(t5)), ca.horzcat(ca.SX(-s_q0*t16), ca.SX(t4*g)))
+    dw_B_ddev = ca.vertcat(ca.horzcat(ca.SX(7.2921150000000000e-5*t13), ca.SX(0.0)), ca.horzcat(ca.SX(c_q0*t17), ca.SX(t15)), ca.horzcat(ca.SX(-s_q0*t17), ca.SX(7.2921150000000000e-5*t14)))
     return f_B, w_B, df_B_ddev, dw_B_ddev
 
 

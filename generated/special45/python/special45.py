@@ -13,11 +13,11 @@
 #   f_B = -C_N^X [0, 0, g],  w_B = C_N^X Omega [cos lat, 0, -sin lat],  Omega = 7.2921150000000000e-5 rad/s
 #
 # Total ops per function (sin/cos pairs / distinct angles):
-#   special45_correction         20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
-#   special45_dcm                64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos); 5/5
-#   special45_reference          63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
-#   special45_rate_axes          19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
-#   special45_reference_jacobian 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos); 6/6
+#   special45_correction         23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
+#   special45_dcm                66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); 5/5
+#   special45_reference          65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
+#   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
+#   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
 """Reference values of station 'special45' for numpy (no sympy at run time).
 
 Every function broadcasts over arrays of inputs: scalars and arrays mix as in numpy, and the
@@ -68,19 +68,20 @@ def correction(deviations):
         deviations: measured fixture deviations, in this order: alpha2, alpha3 [rad], shape (..., 2)
     Returns:
         C_B_X: correction DCM C_B^X, row-major [1], shape (..., 3, 3)
-    Total ops per element: 20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos)
+    Total ops per element: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos)
     """
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(deviations.shape[:-1])
     alpha2 = deviations[..., 0]
     alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_alpha2 = np.sin(alpha2)
     c_alpha2 = np.cos(alpha2)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
+    s_alpha3 = np.sin(alpha3)
+    c_alpha3 = np.cos(alpha3)
     t0 = 7.0710678118654752e-1*s_alpha2
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
     t1 = 7.0710678118654752e-1*s_q0
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     t2 = 7.0710678118654752e-1*c_q0
     t3 = c_alpha2*t2
     t4 = c_alpha2*t1
@@ -107,7 +108,7 @@ def dcm(tilt, index, A, deviations):
         deviations: measured fixture deviations, in this order: alpha2, alpha3 [rad], shape (..., 2)
     Returns:
         C_N_X: DCM C_N^X, row-major [1], shape (..., 3, 3)
-    Total ops per element: 64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos)
+    Total ops per element: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos)
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -116,17 +117,16 @@ def dcm(tilt, index, A, deviations):
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, deviations.shape[:-1])
     alpha2 = deviations[..., 0]
     alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_A = np.sin(A)
     c_A = np.cos(A)
     s_alpha2 = np.sin(alpha2)
     c_alpha2 = np.cos(alpha2)
+    s_alpha3 = np.sin(alpha3)
+    c_alpha3 = np.cos(alpha3)
     s_index = np.sin(index)
     c_index = np.cos(index)
     s_tilt = np.sin(tilt)
     c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
     t0 = s_alpha2*s_tilt
     t1 = c_A*c_index
     t2 = s_A*s_index
@@ -138,18 +138,20 @@ def dcm(tilt, index, A, deviations):
     t8 = -c_tilt*t4 - t5
     t9 = s_A*t7 - s_alpha2*t3
     t10 = c_tilt*t1 - t2
-    t11 = -c_A*t7 - s_alpha2*t6
+    t11 = c_A*t7 + s_alpha2*t6
     t12 = c_index*s_tilt
     t13 = c_alpha2*c_tilt - s_index*t0
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     C_N_X = np.empty((3, 3) + shape)
     C_N_X[0, 0] = c_alpha2*t3 + s_A*t0
     C_N_X[0, 1] = c_alpha2*t6 - c_A*t0
     C_N_X[0, 2] = c_tilt*s_alpha2 + s_index*t7
     C_N_X[1, 0] = s_q0*t8 - c_q0*t9
-    C_N_X[1, 1] = s_q0*t10 - c_q0*t11
+    C_N_X[1, 1] = c_q0*t11 + s_q0*t10
     C_N_X[1, 2] = s_q0*t12 - c_q0*t13
     C_N_X[2, 0] = c_q0*t8 + s_q0*t9
-    C_N_X[2, 1] = c_q0*t10 + s_q0*t11
+    C_N_X[2, 1] = c_q0*t10 - s_q0*t11
     C_N_X[2, 2] = c_q0*t12 + s_q0*t13
     return np.moveaxis(C_N_X, (0, 1), (-2, -1))
 
@@ -167,7 +169,7 @@ def reference(tilt, index, A, lat, g, deviations):
     Returns a tuple:
         f_B: specific force sensed at rest in the body frame X: -C_N^X [0, 0, g] [m/s^2], shape (..., 3)
         w_B: earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat] [rad/s], shape (..., 3)
-    Total ops per element: 63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos)
+    Total ops per element: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos)
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -178,37 +180,42 @@ def reference(tilt, index, A, lat, g, deviations):
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
     alpha2 = deviations[..., 0]
     alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_A = np.sin(A)
     c_A = np.cos(A)
     s_alpha2 = np.sin(alpha2)
     c_alpha2 = np.cos(alpha2)
+    s_alpha3 = np.sin(alpha3)
+    c_alpha3 = np.cos(alpha3)
     s_index = np.sin(index)
     c_index = np.cos(index)
     s_lat = np.sin(lat)
     c_lat = np.cos(lat)
     s_tilt = np.sin(tilt)
     c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
     t0 = s_index*s_tilt
     t1 = c_index*s_tilt
-    t2 = c_alpha2*c_tilt - s_alpha2*t0
-    t3 = c_lat*s_A
-    t4 = s_tilt*t3 - c_tilt*s_lat
-    t5 = c_A*c_lat
-    t6 = -c_tilt*t3 - s_lat*s_tilt
-    t7 = c_index*t5 + s_index*t6
-    t8 = c_index*t6 - s_index*t5
-    t9 = c_alpha2*t4 - s_alpha2*t7
+    t2 = c_alpha2*t0 + c_tilt*s_alpha2
+    t3 = c_alpha2*c_tilt - s_alpha2*t0
+    t4 = 7.2921150000000000e-5*c_lat
+    t5 = -7.2921150000000000e-5*s_lat
+    t6 = c_A*t4
+    t7 = s_A*t4
+    t8 = s_tilt*t5 - c_tilt*t7
+    t9 = c_tilt*t5 + s_tilt*t7
+    t10 = c_index*t6 + s_index*t8
+    t11 = c_index*t8 - s_index*t6
+    t12 = c_alpha2*t10 + s_alpha2*t9
+    t13 = c_alpha2*t9 - s_alpha2*t10
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     f_B = np.empty((3,) + shape)
     w_B = np.empty((3,) + shape)
-    f_B[0] = -g*(c_alpha2*t0 + c_tilt*s_alpha2)
-    f_B[1] = -g*(s_q0*t1 - c_q0*t2)
-    f_B[2] = -g*(c_q0*t1 + s_q0*t2)
-    w_B[0] = 7.2921150000000000e-5*(c_alpha2*t7 + s_alpha2*t4)
-    w_B[1] = 7.2921150000000000e-5*(s_q0*t8 - c_q0*t9)
-    w_B[2] = 7.2921150000000000e-5*(c_q0*t8 + s_q0*t9)
+    f_B[0] = -t2*g
+    f_B[1] = -g*(s_q0*t1 - c_q0*t3)
+    f_B[2] = -g*(c_q0*t1 + s_q0*t3)
+    w_B[0] = t12
+    w_B[1] = s_q0*t11 - c_q0*t13
+    w_B[2] = c_q0*t11 + s_q0*t13
     return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
 
 
@@ -222,7 +229,7 @@ def rate_axes(tilt, index, deviations):
     Returns a tuple:
         u_tilt: body rate per unit tilt-axis rate [rad/s per rad/s], shape (..., 3)
         u_index: body rate per unit index-axis rate [rad/s per rad/s], shape (..., 3)
-    Total ops per element: 19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos)
+    Total ops per element: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos)
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -230,14 +237,15 @@ def rate_axes(tilt, index, deviations):
     shape = np.broadcast_shapes(tilt.shape, index.shape, deviations.shape[:-1])
     alpha2 = deviations[..., 0]
     alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_alpha2 = np.sin(alpha2)
     c_alpha2 = np.cos(alpha2)
+    s_alpha3 = np.sin(alpha3)
+    c_alpha3 = np.cos(alpha3)
     s_index = np.sin(index)
     c_index = np.cos(index)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
     t0 = c_index*s_alpha2
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     u_tilt = np.empty((3,) + shape)
     u_index = np.empty((3,) + shape)
     u_tilt[0] = c_alpha2*c_index
@@ -264,7 +272,7 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
         w_B: earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat] [rad/s], shape (..., 3)
         df_B_ddev: d f_B / d deviations, row-major 3 x n [m/s^2/rad], shape (..., 3, 2)
         dw_B_ddev: d w_B / d deviations, row-major 3 x n [rad/s/rad], shape (..., 3, 2)
-    Total ops per element: 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos)
+    Total ops per element: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos)
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -291,9 +299,9 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     t0 = s_index*s_tilt
     t1 = c_alpha2*t0 + c_tilt*s_alpha2
     t2 = c_index*s_tilt
-    t3 = c_alpha2*c_tilt - s_alpha2*t0
-    t4 = s_q0*t2 - c_q0*t3
-    t5 = -g*(c_q0*t2 + s_q0*t3)
+    t3 = s_alpha2*t0 - c_alpha2*c_tilt
+    t4 = c_q0*t3 + s_q0*t2
+    t5 = -g*(c_q0*t2 - s_q0*t3)
     t6 = c_lat*s_A
     t7 = s_tilt*t6 - c_tilt*s_lat
     t8 = c_A*c_lat
@@ -305,7 +313,7 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     t14 = c_q0*t13 - s_q0*t12
     t15 = 7.2921150000000000e-5*(c_q0*t12 + s_q0*t13)
     t16 = -t1*g
-    t17 = -7.2921150000000000e-5*t11
+    t17 = 7.2921150000000000e-5*t11
     f_B = np.empty((3,) + shape)
     w_B = np.empty((3,) + shape)
     df_B_ddev = np.empty((3, 2) + shape)
@@ -316,7 +324,7 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     w_B[0] = 7.2921150000000000e-5*t11
     w_B[1] = -7.2921150000000000e-5*t14
     w_B[2] = t15
-    df_B_ddev[0, 0] = -t3*g
+    df_B_ddev[0, 0] = t3*g
     df_B_ddev[0, 1] = 0.0
     df_B_ddev[1, 0] = c_q0*t16
     df_B_ddev[1, 1] = t5
@@ -324,8 +332,8 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     df_B_ddev[2, 1] = t4*g
     dw_B_ddev[0, 0] = 7.2921150000000000e-5*t13
     dw_B_ddev[0, 1] = 0.0
-    dw_B_ddev[1, 0] = -c_q0*t17
+    dw_B_ddev[1, 0] = c_q0*t17
     dw_B_ddev[1, 1] = t15
-    dw_B_ddev[2, 0] = s_q0*t17
+    dw_B_ddev[2, 0] = -s_q0*t17
     dw_B_ddev[2, 1] = 7.2921150000000000e-5*t14
     return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1), np.moveaxis(df_B_ddev, (0, 1), (-2, -1)), np.moveaxis(dw_B_ddev, (0, 1), (-2, -1))
