@@ -1,14 +1,18 @@
 """Benchmark of special45's `reference` (f_B, w_B from 7 inputs): the generated C against other
 generators, compiled with the same flags and called the same way, in one run. Not a test.
 
-    PYTHONPATH=. python benchmarks/bench_codegen.py [--calls 10000000] [--repeats 5]
+    PYTHONPATH=. python benchmarks/bench_codegen.py [--calls 10000000] [--repeats 11] [--cpu N]
 
 Each implementation sits in its own translation unit behind `void impl(const double in[7],
-double out[6])` and is called through a function pointer over 1024 precomputed random inputs
-(tilt, index, A uniform over a turn, lat over +-90 deg, g 9.78..9.84, deviations within their
-declared +-1 deg); ns per call is the median of `--repeats` runs of `--calls` calls, runs
-interleaved across implementations. Needs: gcc, g++, symforce (pip, `bench` extra), casadi.
-Trig counts are the call sites of sin/cos/sincos in each object file.
+double out[6])` and is called through a volatile function-pointer table over the same 1024
+precomputed random inputs (tilt, index, A uniform over a turn, lat over +-90 deg, g 9.78..9.84,
+deviations within their declared +-1 deg). All are checked against the generated C (<= 1e-12)
+first; then a warm-up run each, then `--repeats` repeats, each running every implementation in a
+new random order (fixed seed), pinned to one core; ns/call reported as median, min and IQR.
+Instructions per call come from callgrind (deterministic); runtime libm trig calls from the same
+objects linked with --wrap=sin,cos,sincos; "trig call sites" are the static calls in the object.
+The numpy part times the generated numpy `reference` and lambdify(cse=True), interleaved the same
+way. Needs: gcc, g++, valgrind, symforce (pip, `bench` extra), casadi.
 """
 
 from __future__ import annotations
