@@ -16,7 +16,7 @@
  * Total ops per function (sin/cos pairs / distinct angles):
  *   flat_correction              3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos); 1/1
  *   flat_dcm                     26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos); 3/3
- *   flat_reference               33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
+ *   flat_reference               32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
  *   flat_rate_axes               5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); 1/1
  *   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
  *

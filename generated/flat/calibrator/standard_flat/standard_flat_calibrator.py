@@ -15,7 +15,7 @@
 # Total ops per function (sin/cos pairs / distinct angles):
 #   flat_correction              3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos); 1/1
 #   flat_dcm                     26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos); 3/3
-#   flat_reference               33 (5 add, 17 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
+#   flat_reference               32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos); 4/4
 #   flat_rate_axes               5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); 1/1
 #   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
 #
@@ -114,18 +114,21 @@ def reference(tilt, index, A, lat, g, deviations):
     c_tilt = np.cos(tilt)
     s_q0 = np.sin(q0)
     c_q0 = np.cos(q0)
-    t0 = s_tilt*g
-    t1 = c_lat*s_A
-    t2 = c_A*c_lat
-    t3 = -c_tilt*t1 - s_lat*s_tilt
+    t0 = -s_tilt*g
+    t1 = 7.2921150000000000e-5*c_lat
+    t2 = -7.2921150000000000e-5*s_lat
+    t3 = c_A*t1
+    t4 = s_A*t1
+    t5 = s_tilt*t2 - c_tilt*t4
+    t6 = c_tilt*t2 + s_tilt*t4
     f_B = np.empty((3,) + shape)
     w_B = np.empty((3,) + shape)
     f_B[0] = c_tilt*g
-    f_B[1] = -c_q0*t0
-    f_B[2] = -s_q0*t0
-    w_B[0] = 7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t1)
-    w_B[1] = 7.2921150000000000e-5*(c_q0*t3 - s_q0*t2)
-    w_B[2] = 7.2921150000000000e-5*(c_q0*t2 + s_q0*t3)
+    f_B[1] = c_q0*t0
+    f_B[2] = s_q0*t0
+    w_B[0] = -t6
+    w_B[1] = c_q0*t5 - s_q0*t3
+    w_B[2] = c_q0*t3 + s_q0*t5
     return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
 
 

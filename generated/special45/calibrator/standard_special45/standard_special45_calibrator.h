@@ -14,11 +14,11 @@
  *   f_B = -C_N^X [0, 0, g],  w_B = C_N^X Omega [cos lat, 0, -sin lat],  Omega = 7.2921150000000000e-5 rad/s
  *
  * Total ops per function (sin/cos pairs / distinct angles):
- *   special45_correction         20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
- *   special45_dcm                64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos); 5/5
- *   special45_reference          63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
- *   special45_rate_axes          19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
- *   special45_reference_jacobian 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos); 6/6
+ *   special45_correction         23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
+ *   special45_dcm                66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); 5/5
+ *   special45_reference          65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
+ *   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
+ *   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
  *
  * Plan 'standard_special45' (SHA-256 over its bytes: 8e22ea8fa849ebf278c2fab009e86206aa9ee6944a4e6c3347071dd42d8e3871):
  *   plans/standard_special45.yaml

@@ -13,11 +13,11 @@
 #   f_B = -C_N^X [0, 0, g],  w_B = C_N^X Omega [cos lat, 0, -sin lat],  Omega = 7.2921150000000000e-5 rad/s
 #
 # Total ops per function (sin/cos pairs / distinct angles):
-#   special45_correction         20 (5 add, 9 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
-#   special45_dcm                64 (17 add, 35 mul, 0 div, 2 neg, 5 sin, 5 cos); 5/5
-#   special45_reference          63 (13 add, 34 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
-#   special45_rate_axes          19 (3 add, 8 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
-#   special45_reference_jacobian 77 (13 add, 43 mul, 0 div, 9 neg, 6 sin, 6 cos); 6/6
+#   special45_correction         23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); 2/2
+#   special45_dcm                66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); 5/5
+#   special45_reference          65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); 6/6
+#   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
+#   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
 #
 # Plan 'standard_special45' (SHA-256 over its bytes: 8e22ea8fa849ebf278c2fab009e86206aa9ee6944a4e6c3347071dd42d8e3871):
 #   plans/standard_special45.yaml
@@ -102,37 +102,42 @@ def reference(tilt, index, A, lat, g, deviations):
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
     alpha2 = deviations[..., 0]
     alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_A = np.sin(A)
     c_A = np.cos(A)
     s_alpha2 = np.sin(alpha2)
     c_alpha2 = np.cos(alpha2)
+    s_alpha3 = np.sin(alpha3)
+    c_alpha3 = np.cos(alpha3)
     s_index = np.sin(index)
     c_index = np.cos(index)
     s_lat = np.sin(lat)
     c_lat = np.cos(lat)
     s_tilt = np.sin(tilt)
     c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
     t0 = s_index*s_tilt
     t1 = c_index*s_tilt
-    t2 = c_alpha2*c_tilt - s_alpha2*t0
-    t3 = c_lat*s_A
-    t4 = s_tilt*t3 - c_tilt*s_lat
-    t5 = c_A*c_lat
-    t6 = -c_tilt*t3 - s_lat*s_tilt
-    t7 = c_index*t5 + s_index*t6
-    t8 = c_index*t6 - s_index*t5
-    t9 = c_alpha2*t4 - s_alpha2*t7
+    t2 = c_alpha2*t0 + c_tilt*s_alpha2
+    t3 = c_alpha2*c_tilt - s_alpha2*t0
+    t4 = 7.2921150000000000e-5*c_lat
+    t5 = -7.2921150000000000e-5*s_lat
+    t6 = c_A*t4
+    t7 = s_A*t4
+    t8 = s_tilt*t5 - c_tilt*t7
+    t9 = c_tilt*t5 + s_tilt*t7
+    t10 = c_index*t6 + s_index*t8
+    t11 = c_index*t8 - s_index*t6
+    t12 = c_alpha2*t10 + s_alpha2*t9
+    t13 = c_alpha2*t9 - s_alpha2*t10
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     f_B = np.empty((3,) + shape)
     w_B = np.empty((3,) + shape)
-    f_B[0] = -g*(c_alpha2*t0 + c_tilt*s_alpha2)
-    f_B[1] = -g*(s_q0*t1 - c_q0*t2)
-    f_B[2] = -g*(c_q0*t1 + s_q0*t2)
-    w_B[0] = 7.2921150000000000e-5*(c_alpha2*t7 + s_alpha2*t4)
-    w_B[1] = 7.2921150000000000e-5*(s_q0*t8 - c_q0*t9)
-    w_B[2] = 7.2921150000000000e-5*(c_q0*t8 + s_q0*t9)
+    f_B[0] = -t2*g
+    f_B[1] = -g*(s_q0*t1 - c_q0*t3)
+    f_B[2] = -g*(c_q0*t1 + s_q0*t3)
+    w_B[0] = t12
+    w_B[1] = s_q0*t11 - c_q0*t13
+    w_B[2] = c_q0*t11 + s_q0*t13
     return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
 
 
@@ -144,14 +149,15 @@ def rate_axes(tilt, index, deviations):
     shape = np.broadcast_shapes(tilt.shape, index.shape, deviations.shape[:-1])
     alpha2 = deviations[..., 0]
     alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
     s_alpha2 = np.sin(alpha2)
     c_alpha2 = np.cos(alpha2)
+    s_alpha3 = np.sin(alpha3)
+    c_alpha3 = np.cos(alpha3)
     s_index = np.sin(index)
     c_index = np.cos(index)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
     t0 = c_index*s_alpha2
+    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
     u_tilt = np.empty((3,) + shape)
     u_index = np.empty((3,) + shape)
     u_tilt[0] = c_alpha2*c_index
