@@ -367,6 +367,7 @@ int standard_special45_calibrator_solve(const standard_special45_calibrator_stat
         solution->n_parameters[triad] = 0;
         for (axis = 0; axis < 3; ++axis) {
             solution->noise_density[triad][axis] = 0.0;
+            solution->sigma_scale[triad][axis] = 1.0;
             for (k = 0; k < 7; ++k) {
                 solution->theta[triad][axis][k] = 0.0;
                 solution->sigma[triad][axis][k] = 0.0;
@@ -500,6 +501,38 @@ int standard_special45_calibrator_solve(const standard_special45_calibrator_stat
                     diagonal += Linv[a][b] * Linv[a][b];
                 }
                 solution->sigma[triad][axis][c[b]] = sqrt(diagonal) / s[b] * density;
+            }
+            /* As fixturegen calibrate: where the test means scatter beyond white noise (chi-square at
+             * 99 %, Wilson-Hilferty quantile), scale the sigmas by the Birge ratio sqrt(chi^2 / dof). */
+            {
+                double chi2 = 0.0;
+                int tests = 0;
+                for (t = 0; t < STANDARD_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
+                    const double *gram = state->gram[t][triad];
+                    double mean, n;
+                    if (state->count[t] == 0u) {
+                        continue;
+                    }
+                    n = (double)state->count[t];
+                    mean = gram[packed(0, e)];
+                    for (a = 0; a < p; ++a) {
+                        mean -= x[a] * gram[packed(0, c[a])];
+                    }
+                    mean = mean / n / (density / sqrt(n * weight));
+                    chi2 += mean * mean;
+                    ++tests;
+                }
+                if (tests - p >= 3) {
+                    const double nu = (double)(tests - p);
+                    const double h = 1.0 - 2.0 / (9.0 * nu) + 2.326 * sqrt(2.0 / (9.0 * nu));
+                    if (chi2 > nu * h * h * h) {
+                        const double scale = sqrt(chi2 / nu);
+                        solution->sigma_scale[triad][axis] = scale;
+                        for (b = 0; b < p; ++b) {
+                            solution->sigma[triad][axis][c[b]] *= scale;
+                        }
+                    }
+                }
             }
         }
     }

@@ -112,6 +112,7 @@ typedef struct {
     double theta[2][3][7];
     double sigma[2][3][7]; /* 1-sigma of theta (from the estimated noise) */
     double noise_density[2][3]; /* m/s/sqrt(s), rad/sqrt(s): estimated from the residuals */
+    double sigma_scale[2][3]; /* factor in sigma where the test means scatter beyond white noise, else 1 */
     int n_parameters[2]; /* estimated coefficients per triad */
     int failed_triad, failed_axis, failed_test; /* where an error was found, else -1 */
 } standard_special45_calibrator_solution;

@@ -280,7 +280,8 @@ class Calibrator:
         """Weighted least squares of both triads (Cholesky per sensor axis).
 
         Returns {triad: {"theta": (3, 7) [bias | K | diag(K2) or G], unestimated entries 0,
-        "sigma": (3, 7) 1-sigma of theta, "noise_density": (3,) estimated from the residuals}}.
+        "sigma": (3, 7) 1-sigma of theta, "noise_density": (3,) estimated from the residuals,
+        "sigma_scale": (3,) factor in sigma where the test means scatter beyond white noise}}.
         """
         options = {"accelerometer_K": accelerometer_K, "accelerometer_K2": accelerometer_K2,
                    "gyroscope_K": gyroscope_K, "gyroscope_G": gyroscope_G}
@@ -293,7 +294,7 @@ class Calibrator:
         weight = self.sample_period  # per sample: 1 / sample rate, the same for every test
         result = {}
         for t, triad in enumerate(TRIADS):
-            theta, sigma, density = np.zeros((3, 7)), np.zeros((3, 7)), np.zeros(3)
+            theta, sigma, density, sigma_scale = np.zeros((3, 7)), np.zeros((3, 7)), np.zeros(3), np.ones(3)
             for axis in range(3):
                 c = columns(triad, axis, **options)
                 index = np.ix_(c, c)
@@ -323,7 +324,20 @@ class Calibrator:
                     raise CalibrationError(f"{triad} axis {'xyz'[axis]}: {dof} degrees of freedom left for the noise")
                 density[axis] = np.sqrt(rss / dof)
                 sigma[axis, c] = np.sqrt(np.diag(inverse)) / scale * density[axis]
-            result[triad] = {"theta": theta, "sigma": sigma, "noise_density": density}
+                # As fixturegen calibrate: where the test means scatter beyond white noise (chi-square
+                # at 99 %), scale the sigmas by the Birge ratio sqrt(chi^2 / dof).
+                tests_dof = used.size - len(c)
+                if tests_dof >= 3:
+                    chi2 = 0.0
+                    for k in used:
+                        gram, n = self.gram[k, t], self.count[k]
+                        mean = (gram[0, 7 + axis] - values @ gram[0, c]) / n
+                        chi2 += (mean / (density[axis] / np.sqrt(n * weight))) ** 2
+                    threshold = tests_dof * (1 - 2 / (9 * tests_dof) + 2.326 * np.sqrt(2 / (9 * tests_dof))) ** 3
+                    if chi2 > threshold:
+                        sigma_scale[axis] = np.sqrt(chi2 / tests_dof)
+                        sigma[axis, c] *= sigma_scale[axis]
+            result[triad] = {"theta": theta, "sigma": sigma, "noise_density": density, "sigma_scale": sigma_scale}
         return result
 
 
