@@ -260,7 +260,7 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
                             f"valid: {', '.join(map(str, schema['enum']))}")
     if validator == "type":
         wanted = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
-        return FixtureError(where, f"expected {' or '.join(wanted)}, got {type(error.instance).__name__}",
+        return FixtureError(where, f"expected {' or '.join(wanted)}, got {_yaml_type(error.instance)}",
                             schema.get("description", f"give a {wanted[0]}"))
     if validator == "pattern":
         return FixtureError(where, f"{error.instance!r} is not a valid name", schema.get("description", ""))
@@ -268,6 +268,18 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
         return FixtureError(where, "an invariant needs exactly one check",
                             "give 'matrix' with 'independent_of' or with 'equals', or give 'zero' (with 'at')")
     return FixtureError(where, error.message, schema.get("description", ""))
+
+
+def _yaml_type(value: Any) -> str:
+    """The JSON-Schema word for a loaded YAML value (not ruamel's class names such as ScalarFloat)."""
+    if isinstance(value, bool):
+        return "boolean"
+    if value is None:
+        return "null"
+    for kind, word in ((int, "integer"), (float, "number"), (str, "string"), (dict, "object"), (list, "array")):
+        if isinstance(value, kind):
+            return word
+    return type(value).__name__
 
 
 def _validate(kind: str, root: _Node) -> None:

@@ -230,8 +230,7 @@ def test_duplicate_ids(tmp_path):
 
 def test_non_integer_id(tmp_path):
     error = _error(tmp_path, HEAD + "tests:\n  - {id: 1.5, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s}\n")
-    # model.py's schema message names ruamel's type (ScalarFloat): check the part that matters.
-    assert (error.location.line, error.problem.split(",")[0]) == (6, "expected integer"), error.format()
+    assert (error.location.line, error.problem) == (6, "expected integer, got number"), error.format()
 
 
 @pytest.mark.parametrize("duration", ["0 s", "-5 s"])
