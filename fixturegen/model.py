@@ -372,6 +372,13 @@ def _deviations(root: _Node) -> tuple[Deviation, ...]:
 _OUTPUT_ELEMENT = re.compile(r"^(?P<name>f_B|w_B|C_[A-Z]_[A-Z])\[(?P<i>[0-2])\](?:\[(?P<j>[0-2])\])?$")
 
 
+def _is_output_element(name: str, two_indices: bool, matrices: tuple[str, ...]) -> bool:
+    """`f_B[i]`, `w_B[i]` (stations only) or `M[i][j]` with M a matrix derived for this kind of file."""
+    if name in ("f_B", "w_B"):
+        return not two_indices and "C_N_X" in matrices
+    return two_indices and name in matrices
+
+
 def _invariants(root: _Node, symbols: dict[str, sp.Symbol], matrices: tuple[str, ...]) -> tuple[Invariant, ...]:
     if "invariants" not in root.data:
         return ()
@@ -402,13 +409,10 @@ def _invariants(root: _Node, symbols: dict[str, sp.Symbol], matrices: tuple[str,
         zero = item.get("zero")
         if zero is not None:
             match = _OUTPUT_ELEMENT.match(str(zero))
-            if not match or match["name"].startswith("C_") and match["j"] is None \
-                    or match["name"] in ("f_B", "w_B") and match["j"] is not None \
-                    or match["name"].startswith("C_") and match["name"] not in matrices \
-                    or match["name"] in ("f_B", "w_B") and "C_N_X" not in matrices:
-                outputs = "f_B[i], w_B[i], " if "C_N_X" in matrices else ""
+            if not match or not _is_output_element(match["name"], match["j"] is not None, matrices):
+                outputs = "f_B[i], w_B[i] or " if "C_N_X" in matrices else ""
                 raise FixtureError(item.value_location("zero"), f"{zero!r} is not an output element here",
-                                   f"write {outputs}or M[i][j] with M one of {', '.join(matrices)}, i, j in 0..2")
+                                   f"write {outputs}M[i][j] with M one of {', '.join(matrices)}, i, j in 0..2")
         at = {}
         if "at" in item.data:
             at_node = item.child("at")
