@@ -106,3 +106,16 @@ def test_metrics_first_order_and_sweep_plot(run_cli, tmp_path):
 def test_metrics_rejects_an_unknown_sweep(run_cli, tmp_path):
     status, _, err = run_cli("metrics", FIXTURES / "fixtures" / "flat.yaml", "--sweep", "beta=0deg:1deg")
     assert status == 2 and "'beta' is not a deviation of this fixture; valid: alpha" in err
+
+
+def test_a_false_zero_invariant_fails_and_a_bad_element_is_bad_input(run_cli, tmp_path):
+    base = "kind: fixture\nname: f\nchain:\n  - z: index\ndeviations: []\ninvariants:\n"
+    wrong = tmp_path / "wrong.yaml"
+    wrong.write_text(base + '  - {name: a, zero: "C_T_B[2][2]", at: {index: 0 deg}}\n')
+    status, out, _ = run_cli("verify", wrong)
+    assert status == 1 and "[FAIL] invariant 'a'" in out and "max |C_T_B[2][2]| 1.0" in out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(base + '  - {name: a, zero: "f_B[0]"}\n')
+    status, _, err = run_cli("verify", bad)
+    assert status == 2
+    assert "bad.yaml:7:22: invariants[0].zero: 'f_B[0]' is not an output element here; write M[i][j]" in err
