@@ -489,6 +489,9 @@ def _load(path: Path, referenced_from: Location | None, stack: tuple[Path, ...])
     kind = data.get("kind")
     if kind not in KINDS:
         location = root.value_location("kind") if "kind" in data else root.here()
+        if kind in ("plan", "truth"):  # real files, read by other commands
+            raise FixtureError(location, f"a {kind} file is not a turntable, fixture or station",
+                               "give it to 'fixturegen simulate' or 'fixturegen calibrate'; verify its station file")
         raise FixtureError(location, f"unknown document kind {kind!r}" if kind else "missing key 'kind'",
                            f"valid kinds: {', '.join(KINDS)}")
     _validate(kind, root)

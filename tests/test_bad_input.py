@@ -165,3 +165,10 @@ def test_unknown_set_name(run_cli):
     status, _, err = run_cli("eval", FIXTURES / "fixtures" / "flat.yaml", "--set", "beta=1deg")
     assert status == 2
     assert "unknown name 'beta'; valid here: index, alpha" in err
+
+
+def test_a_plan_given_to_verify(run_cli):
+    status, out, err = run_cli("verify", FIXTURES / "plans" / "standard_flat.yaml")
+    assert status == 2 and out == ""
+    assert "standard_flat.yaml:6:7: kind: a plan file is not a turntable, fixture or station" in err
+    assert "give it to 'fixturegen simulate' or 'fixturegen calibrate'" in err
