@@ -133,7 +133,7 @@ def cmd_calibrate(args) -> int:
     (compensated) or with none (`--no-compensation`); the other variant is run too, for the
     paper's Table 1 comparison in the report."""
     from .calibrate import CalibrationModel, calibrate
-    from .identifiability import StationFunctions, analyse, bins_from_segments, estimate_jointly
+    from .identifiability import PlanFunctions, analyse, bins_from_segments, estimate_jointly
     from .plan import load_plan
     from .recording import read_recording
     from .report import file_hash, summary_text, write_calibration_json, write_report
@@ -143,7 +143,6 @@ def cmd_calibrate(args) -> int:
     plan = load_plan(args.plan)
     recording = read_recording(args.recording, plan=plan)
     station = plan.station
-    derivation = plan.derivation()
     model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
     compensation = not args.no_compensation
     runs = {}
@@ -155,11 +154,20 @@ def cmd_calibrate(args) -> int:
     hashes = {"station": station.source_hash(), "plan": file_hash(args.plan), "recording": file_hash(args.recording)}
     identifiability = joint = None
     if all(t.tilt is not None and t.index is not None for t in tests):
-        functions = StationFunctions(derivation)
+        functions = PlanFunctions.from_plan(plan)  # every mounting the plan's tests use, one parameter vector
         identifiability = analyse(functions, bins_from_segments(tests), model, _noise_of(result),
                                   functions.parameters(compensated=compensation))
         if args.estimate_deviations:
-            joint = estimate_jointly(tests, functions, model, _noise_of(result), start=result)
+            priors = True
+            if args.no_deviation_priors:
+                hidden = [f.name for f in identifiability.findings[:-1] if not np.isfinite(f.joint_sigma)]
+                if hidden:
+                    raise FixtureError(Location(args.plan), f"--no-deviation-priors: {', '.join(hidden)} cannot be "
+                                       "estimated from this plan and model (see the identifiability report)",
+                                       "keep the station's measurements as priors, or use a plan with mountings "
+                                       "or a lower-triangular K that observes them")
+                priors = [functions.parameter_names[-1]]  # the azimuth keeps its measurement
+            joint = estimate_jointly(tests, functions, model, _noise_of(result), start=result, use_priors=priors)
     elif args.estimate_deviations:
         raise FixtureError(Location(args.recording), "--estimate-deviations needs the table angles per sample",
                            "segments with `tilt` and `index` arrays")
@@ -263,6 +271,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-compensation", action="store_true", help="references without the fixture's deviations")
     p.add_argument("--estimate-deviations", action="store_true",
                    help="also estimate deviations and table azimuth (nonlinear, CasADi)")
+    p.add_argument("--no-deviation-priors", action="store_true",
+                   help="with --estimate-deviations: deviations from the data alone, without the station file's "
+                        "measurements as priors (the azimuth keeps its prior); needs them observable")
     p.add_argument("--accelerometer-K", choices=["full", "lower"], default="full",
                    help="9-term K, or 6-term lower-triangular (body frame tied to the triad)")
     p.add_argument("--gyroscope-K", choices=["full", "lower"], default="full")

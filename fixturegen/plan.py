@@ -50,6 +50,9 @@ class Mounting:
     deviations: dict[str, float]  # declared (measured) values, rad, every deviation of the fixture
     rotation_chain: tuple[Rotation, ...]
     location: Location | None = None
+    #: Names of the deviations the plan declares for this mounting (a refitted fixture); empty: the
+    #: fixture's own values, i.e. the same physical deviations as the default mounting on that fixture.
+    declared: tuple[str, ...] = ()
 
     @cached_property
     def rotation(self) -> np.ndarray:
@@ -182,6 +185,7 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
                 raise FixtureError(location, f"{item.data['fixture']!r} is a {fixture.kind} file",
                                    "refer to a fixture file")
         deviations = {d.name: float(d.value) for d in fixture.deviations}
+        declared = ()
         if "deviations" in item.data:
             dev_node = item.child("deviations")
             for key in dev_node.data:
@@ -189,8 +193,10 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
                     raise FixtureError(dev_node.key_location(key), f"fixture {fixture.name!r} has no deviation {key!r}",
                                        f"its deviations: {', '.join(deviations) or 'none'}")
                 deviations[key] = float(numeric_angle(dev_node, key, f"deviation {key!r}"))
+            declared = tuple(dev_node.data)
         rotation = _chain(item, "rotation", {}) if "rotation" in item.data else ()
-        found[name] = Mounting(name, str(item.get("description", "")), fixture, deviations, rotation, item.here())
+        found[name] = Mounting(name, str(item.get("description", "")), fixture, deviations, rotation, item.here(),
+                               declared)
     return found
 
 
