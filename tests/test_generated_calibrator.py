@@ -145,7 +145,10 @@ def test_c_calibrator_reports_errors(small):
 def test_generated_c_compiles_with_strict_flags_and_runs_under_ubsan(small, tmp_path):
     folder = ROOT / "generated"
     sources = sorted(folder.glob("*/calibrator/*/*_calibrator.c"))
-    assert {p.parent.name for p in sources} == {p.stem for p in PLANS.glob("*.yaml")}
+    from fixturegen.codegen.calibrator import unsupported
+
+    # Every shipped plan a calibrator can be generated for (plans with mountings get none).
+    assert {p.parent.name for p in sources} == {p.stem for p in PLANS.glob("*.yaml") if unsupported(load_plan(p)) is None}
     for source in sources:
         station = source.parents[2]
         include = ["-I", str(source.parent), "-I", str(station / "c")]
