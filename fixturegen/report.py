@@ -68,6 +68,8 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
         document["joint"] = {"parameter_names": joint.parameter_names, "parameters": joint.parameters.tolist(),
                              "sigma": joint.parameter_sigma.tolist(), "prior": joint.prior.tolist(),
                              "prior_sigma": joint.prior_sigma.tolist(), "units": "rad",
+                             "prior_used": (None if getattr(joint, "prior_used", None) is None
+                                            else [bool(u) for u in joint.prior_used]),
                              "coefficients": {t: joint.coefficients[t].tolist() for t in TRIADS},
                              "coefficient_sigma": {t: joint.coefficient_sigma[t].tolist() for t in TRIADS}}
     return document

@@ -202,6 +202,7 @@ def test_cli_end_to_end_recovers_the_true_deviations(tmp_path, capsys):
                      *flags]) == 0
         joint = json.loads((out / "calibration.json").read_text())["joint"]
         assert joint["parameter_names"] == ["alpha2", "alpha3", "A"]
+        assert joint["prior_used"] == ([False, False, True] if flags else [True, True, True])
         estimate, sigma = np.array(joint["parameters"][:2]), np.array(joint["sigma"][:2])
         measured = np.array(joint["prior"][:2])
         assert np.all(np.abs(true - measured) > 3 * sigma)  # the measurement is off by far more than the data's sigma
