@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import FixtureError, Location
 from ..plan import DEFAULT_MOUNTING, Plan, load_plan
-from .backends.python import PythonBackend
+from .backends.python import CHUNK, PythonBackend
 
 FOLDER = "calibrator"
 #: 3-point Gauss-Legendre on [0, 1], exactly as fixturegen/segments.py computes it.
@@ -123,7 +123,7 @@ def plan_context(plan: Plan, context: dict) -> dict:
         "measured_deviations": [literal(measured[d]) for d in context["deviations"]],
         "n_deviations": len(context["deviations"]), "deviation_storage": max(1, len(context["deviations"])),
         "gl_back": [literal(1.0 - x) for x in _GL_NODES], "gl_weights": [literal(w) for w in _GL_WEIGHTS],
-        "embedded": embedded,
+        "embedded": embedded, "chunk": CHUNK,
     }
 
 

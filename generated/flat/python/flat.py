@@ -24,9 +24,15 @@ Every function broadcasts over arrays of inputs: scalars and arrays mix as in nu
 `deviations` input has its 1 deviations along the last axis (alpha).
 Outputs carry the broadcast shape followed by their own shape, e.g. f_B[..., 3], C_N_X[..., 3, 3].
 All angles in rad, gravity in m/s^2, rates in rad/s.
+
+Arrays are evaluated 8192 elements at a time (temporaries stay in cache), and sin and cos of
+each angle come from one np.tan of its half angle (numpy vectorises tan, not sin/cos): within
+3.3e-16 of np.sin/np.cos. See docs/codegen.md.
 """
 
 import numpy as np
+
+_CHUNK = 8192
 
 #: Inputs and outputs of every function: (name, shape, unit), in call and return order.
 METADATA = {
@@ -61,6 +67,13 @@ def _vector(value, size, name):
     return value
 
 
+def _flat(value, shape):
+    """The value over the broadcast shape, flattened (a view where numpy can); 0-d if it has one value."""
+    if value.size == 1:
+        return value.reshape(())
+    return np.broadcast_to(value, shape).reshape(-1)
+
+
 def correction(deviations):
     """Correction matrix C_B^X of the fixture (identity at zero deviations).
 
@@ -72,20 +85,26 @@ def correction(deviations):
     """
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    s_alpha = np.sin(alpha)
-    c_alpha = np.cos(alpha)
-    C_B_X = np.empty((3, 3) + shape)
-    C_B_X[0, 0] = 1.0
-    C_B_X[0, 1] = 0.0
-    C_B_X[0, 2] = 0.0
-    C_B_X[1, 0] = 0.0
-    C_B_X[1, 1] = c_alpha
-    C_B_X[1, 2] = -s_alpha
-    C_B_X[2, 0] = 0.0
-    C_B_X[2, 1] = s_alpha
-    C_B_X[2, 2] = c_alpha
-    return np.moveaxis(C_B_X, (0, 1), (-2, -1))
+    _n = int(np.prod(shape))
+    alpha_ = _flat(deviations[..., 0], shape)
+    C_B_X = np.empty((9, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        _u = np.tan(0.5*alpha)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha = _u*_e
+        c_alpha = _e - 1.0
+        C_B_X[0, _part] = 1.0
+        C_B_X[1, _part] = 0.0
+        C_B_X[2, _part] = 0.0
+        C_B_X[3, _part] = 0.0
+        C_B_X[4, _part] = c_alpha
+        np.negative(s_alpha, out=C_B_X[5, _part])
+        C_B_X[6, _part] = 0.0
+        C_B_X[7, _part] = s_alpha
+        C_B_X[8, _part] = c_alpha
+    return np.moveaxis(C_B_X.reshape((3, 3) + shape), (0, 1), (-2, -1))
 
 
 def dcm(tilt, index, A, deviations):
@@ -105,29 +124,45 @@ def dcm(tilt, index, A, deviations):
     A = np.asarray(A, dtype=np.float64)
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    q0 = alpha + index
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    t0 = c_A*s_q0
-    t1 = c_q0*s_A
-    t2 = s_A*s_q0
-    t3 = c_A*c_q0
-    C_N_X = np.empty((3, 3) + shape)
-    C_N_X[0, 0] = -s_A*s_tilt
-    C_N_X[0, 1] = c_A*s_tilt
-    C_N_X[0, 2] = -c_tilt
-    C_N_X[1, 0] = -c_tilt*t1 - t0
-    C_N_X[1, 1] = c_tilt*t3 - t2
-    C_N_X[1, 2] = c_q0*s_tilt
-    C_N_X[2, 0] = t3 - c_tilt*t2
-    C_N_X[2, 1] = c_tilt*t0 + t1
-    C_N_X[2, 2] = s_q0*s_tilt
-    return np.moveaxis(C_N_X, (0, 1), (-2, -1))
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    alpha_ = _flat(deviations[..., 0], shape)
+    C_N_X = np.empty((9, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        q0 = alpha + index
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        t0 = c_A*s_q0
+        t1 = c_q0*s_A
+        t2 = s_A*s_q0
+        t3 = c_A*c_q0
+        np.multiply(-s_A, s_tilt, out=C_N_X[0, _part])
+        np.multiply(c_A, s_tilt, out=C_N_X[1, _part])
+        np.negative(c_tilt, out=C_N_X[2, _part])
+        np.subtract(-c_tilt*t1, t0, out=C_N_X[3, _part])
+        np.subtract(c_tilt*t3, t2, out=C_N_X[4, _part])
+        np.multiply(c_q0, s_tilt, out=C_N_X[5, _part])
+        np.subtract(t3, c_tilt*t2, out=C_N_X[6, _part])
+        np.add(c_tilt*t0, t1, out=C_N_X[7, _part])
+        np.multiply(s_q0, s_tilt, out=C_N_X[8, _part])
+    return np.moveaxis(C_N_X.reshape((3, 3) + shape), (0, 1), (-2, -1))
 
 
 def reference(tilt, index, A, lat, g, deviations):
@@ -152,32 +187,54 @@ def reference(tilt, index, A, lat, g, deviations):
     g = np.asarray(g, dtype=np.float64)
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    q0 = alpha + index
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_lat = np.sin(lat)
-    c_lat = np.cos(lat)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    t0 = -s_tilt*g
-    t1 = 7.2921150000000000e-5*c_lat
-    t2 = -7.2921150000000000e-5*s_lat
-    t3 = c_A*t1
-    t4 = s_A*t1
-    t5 = s_tilt*t2 - c_tilt*t4
-    t6 = c_tilt*t2 + s_tilt*t4
-    f_B = np.empty((3,) + shape)
-    w_B = np.empty((3,) + shape)
-    f_B[0] = c_tilt*g
-    f_B[1] = c_q0*t0
-    f_B[2] = s_q0*t0
-    w_B[0] = -t6
-    w_B[1] = c_q0*t5 - s_q0*t3
-    w_B[2] = c_q0*t3 + s_q0*t5
-    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    lat_ = _flat(lat, shape)
+    g_ = _flat(g, shape)
+    alpha_ = _flat(deviations[..., 0], shape)
+    f_B = np.empty((3, _n))
+    w_B = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        lat = lat_[_part] if lat_.ndim else lat_
+        g = g_[_part] if g_.ndim else g_
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        q0 = alpha + index
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*lat)
+        _e = 2.0/(1.0 + _u*_u)
+        s_lat = _u*_e
+        c_lat = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        t0 = s_tilt*(-g)
+        t1 = 7.2921150000000000e-5*c_lat
+        t2 = -7.2921150000000000e-5*s_lat
+        t3 = c_A*t1
+        t4 = s_A*t1
+        t5 = s_tilt*t2 - c_tilt*t4
+        t6 = c_tilt*t2 + s_tilt*t4
+        np.multiply(c_tilt, g, out=f_B[0, _part])
+        np.multiply(c_q0, t0, out=f_B[1, _part])
+        np.multiply(s_q0, t0, out=f_B[2, _part])
+        np.negative(t6, out=w_B[0, _part])
+        np.subtract(c_q0*t5, s_q0*t3, out=w_B[1, _part])
+        np.add(c_q0*t3, s_q0*t5, out=w_B[2, _part])
+    return np.moveaxis(f_B.reshape((3,) + shape), 0, -1), np.moveaxis(w_B.reshape((3,) + shape), 0, -1)
 
 
 def rate_axes(tilt, index, deviations):
@@ -196,19 +253,27 @@ def rate_axes(tilt, index, deviations):
     index = np.asarray(index, dtype=np.float64)
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    q0 = alpha + index
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    u_tilt = np.empty((3,) + shape)
-    u_index = np.empty((3,) + shape)
-    u_tilt[0] = 0.0
-    u_tilt[1] = -s_q0
-    u_tilt[2] = c_q0
-    u_index[0] = -1.0
-    u_index[1] = 0.0
-    u_index[2] = 0.0
-    return np.moveaxis(u_tilt, 0, -1), np.moveaxis(u_index, 0, -1)
+    _n = int(np.prod(shape))
+    index_ = _flat(index, shape)
+    alpha_ = _flat(deviations[..., 0], shape)
+    u_tilt = np.empty((3, _n))
+    u_index = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        index = index_[_part] if index_.ndim else index_
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        q0 = alpha + index
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        u_tilt[0, _part] = 0.0
+        np.negative(s_q0, out=u_tilt[1, _part])
+        u_tilt[2, _part] = c_q0
+        u_index[0, _part] = -1.0
+        u_index[1, _part] = 0.0
+        u_index[2, _part] = 0.0
+    return np.moveaxis(u_tilt.reshape((3,) + shape), 0, -1), np.moveaxis(u_index.reshape((3,) + shape), 0, -1)
 
 
 def reference_jacobian(tilt, index, A, lat, g, deviations):
@@ -235,38 +300,60 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     g = np.asarray(g, dtype=np.float64)
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    q0 = alpha + index
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_lat = np.sin(lat)
-    c_lat = np.cos(lat)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    t0 = s_tilt*g
-    t1 = -c_q0*t0
-    t2 = s_q0*t0
-    t3 = c_lat*s_A
-    t4 = c_A*c_lat
-    t5 = -c_tilt*t3 - s_lat*s_tilt
-    t6 = 7.2921150000000000e-5*(c_q0*t5 - s_q0*t4)
-    t7 = c_q0*t4 + s_q0*t5
-    f_B = np.empty((3,) + shape)
-    w_B = np.empty((3,) + shape)
-    df_B_ddev = np.empty((3,) + shape)
-    dw_B_ddev = np.empty((3,) + shape)
-    f_B[0] = c_tilt*g
-    f_B[1] = t1
-    f_B[2] = -t2
-    w_B[0] = 7.2921150000000000e-5*(c_tilt*s_lat - s_tilt*t3)
-    w_B[1] = t6
-    w_B[2] = 7.2921150000000000e-5*t7
-    df_B_ddev[0] = 0.0
-    df_B_ddev[1] = t2
-    df_B_ddev[2] = t1
-    dw_B_ddev[0] = 0.0
-    dw_B_ddev[1] = -7.2921150000000000e-5*t7
-    dw_B_ddev[2] = t6
-    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1), np.moveaxis(df_B_ddev, 0, -1), np.moveaxis(dw_B_ddev, 0, -1)
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    lat_ = _flat(lat, shape)
+    g_ = _flat(g, shape)
+    alpha_ = _flat(deviations[..., 0], shape)
+    f_B = np.empty((3, _n))
+    w_B = np.empty((3, _n))
+    df_B_ddev = np.empty((3, _n))
+    dw_B_ddev = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        lat = lat_[_part] if lat_.ndim else lat_
+        g = g_[_part] if g_.ndim else g_
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        q0 = alpha + index
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*lat)
+        _e = 2.0/(1.0 + _u*_u)
+        s_lat = _u*_e
+        c_lat = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        t0 = s_tilt*g
+        t1 = -c_q0*t0
+        t2 = s_q0*t0
+        t3 = c_lat*s_A
+        t4 = c_A*c_lat
+        t5 = -c_tilt*t3 - s_lat*s_tilt
+        t6 = 7.2921150000000000e-5*(c_q0*t5 - s_q0*t4)
+        t7 = c_q0*t4 + s_q0*t5
+        np.multiply(c_tilt, g, out=f_B[0, _part])
+        f_B[1, _part] = t1
+        np.negative(t2, out=f_B[2, _part])
+        np.multiply(7.2921150000000000e-5, c_tilt*s_lat - s_tilt*t3, out=w_B[0, _part])
+        w_B[1, _part] = t6
+        np.multiply(7.2921150000000000e-5, t7, out=w_B[2, _part])
+        df_B_ddev[0, _part] = 0.0
+        df_B_ddev[1, _part] = t2
+        df_B_ddev[2, _part] = t1
+        dw_B_ddev[0, _part] = 0.0
+        np.multiply(-7.2921150000000000e-5, t7, out=dw_B_ddev[1, _part])
+        dw_B_ddev[2, _part] = t6
+    return np.moveaxis(f_B.reshape((3,) + shape), 0, -1), np.moveaxis(w_B.reshape((3,) + shape), 0, -1), np.moveaxis(df_B_ddev.reshape((3,) + shape), 0, -1), np.moveaxis(dw_B_ddev.reshape((3,) + shape), 0, -1)

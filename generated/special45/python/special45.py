@@ -24,9 +24,15 @@ Every function broadcasts over arrays of inputs: scalars and arrays mix as in nu
 `deviations` input has its 2 deviations along the last axis (alpha2, alpha3).
 Outputs carry the broadcast shape followed by their own shape, e.g. f_B[..., 3], C_N_X[..., 3, 3].
 All angles in rad, gravity in m/s^2, rates in rad/s.
+
+Arrays are evaluated 8192 elements at a time (temporaries stay in cache), and sin and cos of
+each angle come from one np.tan of its half angle (numpy vectorises tan, not sin/cos): within
+3.3e-16 of np.sin/np.cos. See docs/codegen.md.
 """
 
 import numpy as np
+
+_CHUNK = 8192
 
 #: Inputs and outputs of every function: (name, shape, unit), in call and return order.
 METADATA = {
@@ -61,6 +67,13 @@ def _vector(value, size, name):
     return value
 
 
+def _flat(value, shape):
+    """The value over the broadcast shape, flattened (a view where numpy can); 0-d if it has one value."""
+    if value.size == 1:
+        return value.reshape(())
+    return np.broadcast_to(value, shape).reshape(-1)
+
+
 def correction(deviations):
     """Correction matrix C_B^X of the fixture (identity at zero deviations).
 
@@ -72,30 +85,39 @@ def correction(deviations):
     """
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_alpha3 = np.sin(alpha3)
-    c_alpha3 = np.cos(alpha3)
-    t0 = 7.0710678118654752e-1*s_alpha2
-    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
-    t1 = 7.0710678118654752e-1*s_q0
-    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
-    t2 = 7.0710678118654752e-1*c_q0
-    t3 = c_alpha2*t2
-    t4 = c_alpha2*t1
-    C_B_X = np.empty((3, 3) + shape)
-    C_B_X[0, 0] = c_alpha2
-    C_B_X[0, 1] = -t0
-    C_B_X[0, 2] = t0
-    C_B_X[1, 0] = c_q0*s_alpha2
-    C_B_X[1, 1] = t1 + t3
-    C_B_X[1, 2] = 7.0710678118654752e-1*s_q0 - t3
-    C_B_X[2, 0] = -s_alpha2*s_q0
-    C_B_X[2, 1] = 7.0710678118654752e-1*c_q0 - t4
-    C_B_X[2, 2] = t2 + t4
-    return np.moveaxis(C_B_X, (0, 1), (-2, -1))
+    _n = int(np.prod(shape))
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    C_B_X = np.empty((9, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*alpha3)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha3 = _u*_e
+        c_alpha3 = _e - 1.0
+        t0 = 7.0710678118654752e-1*s_alpha2
+        s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+        t1 = 7.0710678118654752e-1*s_q0
+        c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+        t2 = 7.0710678118654752e-1*c_q0
+        t3 = c_alpha2*t2
+        t4 = c_alpha2*t1
+        C_B_X[0, _part] = c_alpha2
+        np.negative(t0, out=C_B_X[1, _part])
+        C_B_X[2, _part] = t0
+        np.multiply(c_q0, s_alpha2, out=C_B_X[3, _part])
+        np.add(t1, t3, out=C_B_X[4, _part])
+        np.subtract(7.0710678118654752e-1*s_q0, t3, out=C_B_X[5, _part])
+        np.multiply(-s_alpha2, s_q0, out=C_B_X[6, _part])
+        np.subtract(7.0710678118654752e-1*c_q0, t4, out=C_B_X[7, _part])
+        np.add(t2, t4, out=C_B_X[8, _part])
+    return np.moveaxis(C_B_X.reshape((3, 3) + shape), (0, 1), (-2, -1))
 
 
 def dcm(tilt, index, A, deviations):
@@ -115,45 +137,66 @@ def dcm(tilt, index, A, deviations):
     A = np.asarray(A, dtype=np.float64)
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_alpha3 = np.sin(alpha3)
-    c_alpha3 = np.cos(alpha3)
-    s_index = np.sin(index)
-    c_index = np.cos(index)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    t0 = s_alpha2*s_tilt
-    t1 = c_A*c_index
-    t2 = s_A*s_index
-    t3 = t1 - c_tilt*t2
-    t4 = c_index*s_A
-    t5 = c_A*s_index
-    t6 = c_tilt*t5 + t4
-    t7 = c_alpha2*s_tilt
-    t8 = -c_tilt*t4 - t5
-    t9 = s_A*t7 - s_alpha2*t3
-    t10 = c_tilt*t1 - t2
-    t11 = c_A*t7 + s_alpha2*t6
-    t12 = c_index*s_tilt
-    t13 = c_alpha2*c_tilt - s_index*t0
-    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
-    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
-    C_N_X = np.empty((3, 3) + shape)
-    C_N_X[0, 0] = c_alpha2*t3 + s_A*t0
-    C_N_X[0, 1] = c_alpha2*t6 - c_A*t0
-    C_N_X[0, 2] = c_tilt*s_alpha2 + s_index*t7
-    C_N_X[1, 0] = s_q0*t8 - c_q0*t9
-    C_N_X[1, 1] = c_q0*t11 + s_q0*t10
-    C_N_X[1, 2] = s_q0*t12 - c_q0*t13
-    C_N_X[2, 0] = c_q0*t8 + s_q0*t9
-    C_N_X[2, 1] = c_q0*t10 - s_q0*t11
-    C_N_X[2, 2] = c_q0*t12 + s_q0*t13
-    return np.moveaxis(C_N_X, (0, 1), (-2, -1))
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    C_N_X = np.empty((9, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*alpha3)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha3 = _u*_e
+        c_alpha3 = _e - 1.0
+        _u = np.tan(0.5*index)
+        _e = 2.0/(1.0 + _u*_u)
+        s_index = _u*_e
+        c_index = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        t0 = s_alpha2*s_tilt
+        t1 = c_A*c_index
+        t2 = s_A*s_index
+        t3 = t1 - c_tilt*t2
+        t4 = c_index*s_A
+        t5 = c_A*s_index
+        t6 = c_tilt*t5 + t4
+        t7 = c_alpha2*s_tilt
+        t8 = -c_tilt*t4 - t5
+        t9 = s_A*t7 - s_alpha2*t3
+        t10 = c_tilt*t1 - t2
+        t11 = c_A*t7 + s_alpha2*t6
+        t12 = c_index*s_tilt
+        t13 = c_alpha2*c_tilt - s_index*t0
+        s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+        c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+        np.add(c_alpha2*t3, s_A*t0, out=C_N_X[0, _part])
+        np.subtract(c_alpha2*t6, c_A*t0, out=C_N_X[1, _part])
+        np.add(c_tilt*s_alpha2, s_index*t7, out=C_N_X[2, _part])
+        np.subtract(s_q0*t8, c_q0*t9, out=C_N_X[3, _part])
+        np.add(c_q0*t11, s_q0*t10, out=C_N_X[4, _part])
+        np.subtract(s_q0*t12, c_q0*t13, out=C_N_X[5, _part])
+        np.add(c_q0*t8, s_q0*t9, out=C_N_X[6, _part])
+        np.subtract(c_q0*t10, s_q0*t11, out=C_N_X[7, _part])
+        np.add(c_q0*t12, s_q0*t13, out=C_N_X[8, _part])
+    return np.moveaxis(C_N_X.reshape((3, 3) + shape), (0, 1), (-2, -1))
 
 
 def reference(tilt, index, A, lat, g, deviations):
@@ -178,45 +221,72 @@ def reference(tilt, index, A, lat, g, deviations):
     g = np.asarray(g, dtype=np.float64)
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_alpha3 = np.sin(alpha3)
-    c_alpha3 = np.cos(alpha3)
-    s_index = np.sin(index)
-    c_index = np.cos(index)
-    s_lat = np.sin(lat)
-    c_lat = np.cos(lat)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    t0 = s_index*s_tilt
-    t1 = c_index*s_tilt
-    t2 = c_alpha2*t0 + c_tilt*s_alpha2
-    t3 = c_alpha2*c_tilt - s_alpha2*t0
-    t4 = 7.2921150000000000e-5*c_lat
-    t5 = -7.2921150000000000e-5*s_lat
-    t6 = c_A*t4
-    t7 = s_A*t4
-    t8 = s_tilt*t5 - c_tilt*t7
-    t9 = c_tilt*t5 + s_tilt*t7
-    t10 = c_index*t6 + s_index*t8
-    t11 = c_index*t8 - s_index*t6
-    t12 = c_alpha2*t10 + s_alpha2*t9
-    t13 = c_alpha2*t9 - s_alpha2*t10
-    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
-    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
-    f_B = np.empty((3,) + shape)
-    w_B = np.empty((3,) + shape)
-    f_B[0] = -t2*g
-    f_B[1] = -g*(s_q0*t1 - c_q0*t3)
-    f_B[2] = -g*(c_q0*t1 + s_q0*t3)
-    w_B[0] = t12
-    w_B[1] = s_q0*t11 - c_q0*t13
-    w_B[2] = c_q0*t11 + s_q0*t13
-    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    lat_ = _flat(lat, shape)
+    g_ = _flat(g, shape)
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    f_B = np.empty((3, _n))
+    w_B = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        lat = lat_[_part] if lat_.ndim else lat_
+        g = g_[_part] if g_.ndim else g_
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*alpha3)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha3 = _u*_e
+        c_alpha3 = _e - 1.0
+        _u = np.tan(0.5*index)
+        _e = 2.0/(1.0 + _u*_u)
+        s_index = _u*_e
+        c_index = _e - 1.0
+        _u = np.tan(0.5*lat)
+        _e = 2.0/(1.0 + _u*_u)
+        s_lat = _u*_e
+        c_lat = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        t0 = s_index*s_tilt
+        t1 = c_index*s_tilt
+        t2 = c_alpha2*t0 + c_tilt*s_alpha2
+        t3 = c_alpha2*c_tilt - s_alpha2*t0
+        t4 = 7.2921150000000000e-5*c_lat
+        t5 = -7.2921150000000000e-5*s_lat
+        t6 = c_A*t4
+        t7 = s_A*t4
+        t8 = s_tilt*t5 - c_tilt*t7
+        t9 = c_tilt*t5 + s_tilt*t7
+        t10 = c_index*t6 + s_index*t8
+        t11 = c_index*t8 - s_index*t6
+        t12 = c_alpha2*t10 + s_alpha2*t9
+        t13 = c_alpha2*t9 - s_alpha2*t10
+        s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+        c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+        np.multiply(t2, -g, out=f_B[0, _part])
+        np.multiply(g, c_q0*t3 - s_q0*t1, out=f_B[1, _part])
+        np.multiply(-g, c_q0*t1 + s_q0*t3, out=f_B[2, _part])
+        w_B[0, _part] = t12
+        np.subtract(s_q0*t11, c_q0*t13, out=w_B[1, _part])
+        np.add(c_q0*t11, s_q0*t13, out=w_B[2, _part])
+    return np.moveaxis(f_B.reshape((3,) + shape), 0, -1), np.moveaxis(w_B.reshape((3,) + shape), 0, -1)
 
 
 def rate_axes(tilt, index, deviations):
@@ -235,26 +305,39 @@ def rate_axes(tilt, index, deviations):
     index = np.asarray(index, dtype=np.float64)
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_alpha3 = np.sin(alpha3)
-    c_alpha3 = np.cos(alpha3)
-    s_index = np.sin(index)
-    c_index = np.cos(index)
-    t0 = c_index*s_alpha2
-    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
-    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
-    u_tilt = np.empty((3,) + shape)
-    u_index = np.empty((3,) + shape)
-    u_tilt[0] = c_alpha2*c_index
-    u_tilt[1] = c_q0*t0 - s_index*s_q0
-    u_tilt[2] = -c_q0*s_index - s_q0*t0
-    u_index[0] = s_alpha2
-    u_index[1] = -c_alpha2*c_q0
-    u_index[2] = c_alpha2*s_q0
-    return np.moveaxis(u_tilt, 0, -1), np.moveaxis(u_index, 0, -1)
+    _n = int(np.prod(shape))
+    index_ = _flat(index, shape)
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    u_tilt = np.empty((3, _n))
+    u_index = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        index = index_[_part] if index_.ndim else index_
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*alpha3)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha3 = _u*_e
+        c_alpha3 = _e - 1.0
+        _u = np.tan(0.5*index)
+        _e = 2.0/(1.0 + _u*_u)
+        s_index = _u*_e
+        c_index = _e - 1.0
+        t0 = c_index*s_alpha2
+        s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+        c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+        np.multiply(c_alpha2, c_index, out=u_tilt[0, _part])
+        np.subtract(c_q0*t0, s_index*s_q0, out=u_tilt[1, _part])
+        np.subtract(-c_q0*s_index, s_q0*t0, out=u_tilt[2, _part])
+        u_index[0, _part] = s_alpha2
+        np.multiply(-c_alpha2, c_q0, out=u_index[1, _part])
+        np.multiply(c_alpha2, s_q0, out=u_index[2, _part])
+    return np.moveaxis(u_tilt.reshape((3,) + shape), 0, -1), np.moveaxis(u_index.reshape((3,) + shape), 0, -1)
 
 
 def reference_jacobian(tilt, index, A, lat, g, deviations):
@@ -281,59 +364,86 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
     g = np.asarray(g, dtype=np.float64)
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    q0 = alpha3 + 7.8539816339744831e-1
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_index = np.sin(index)
-    c_index = np.cos(index)
-    s_lat = np.sin(lat)
-    c_lat = np.cos(lat)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    t0 = s_index*s_tilt
-    t1 = c_alpha2*t0 + c_tilt*s_alpha2
-    t2 = c_index*s_tilt
-    t3 = s_alpha2*t0 - c_alpha2*c_tilt
-    t4 = c_q0*t3 + s_q0*t2
-    t5 = -g*(c_q0*t2 - s_q0*t3)
-    t6 = c_lat*s_A
-    t7 = s_tilt*t6 - c_tilt*s_lat
-    t8 = c_A*c_lat
-    t9 = -c_tilt*t6 - s_lat*s_tilt
-    t10 = c_index*t8 + s_index*t9
-    t11 = c_alpha2*t10 + s_alpha2*t7
-    t12 = c_index*t9 - s_index*t8
-    t13 = c_alpha2*t7 - s_alpha2*t10
-    t14 = c_q0*t13 - s_q0*t12
-    t15 = 7.2921150000000000e-5*(c_q0*t12 + s_q0*t13)
-    t16 = -t1*g
-    t17 = 7.2921150000000000e-5*t11
-    f_B = np.empty((3,) + shape)
-    w_B = np.empty((3,) + shape)
-    df_B_ddev = np.empty((3, 2) + shape)
-    dw_B_ddev = np.empty((3, 2) + shape)
-    f_B[0] = t16
-    f_B[1] = -t4*g
-    f_B[2] = t5
-    w_B[0] = 7.2921150000000000e-5*t11
-    w_B[1] = -7.2921150000000000e-5*t14
-    w_B[2] = t15
-    df_B_ddev[0, 0] = t3*g
-    df_B_ddev[0, 1] = 0.0
-    df_B_ddev[1, 0] = c_q0*t16
-    df_B_ddev[1, 1] = t5
-    df_B_ddev[2, 0] = -s_q0*t16
-    df_B_ddev[2, 1] = t4*g
-    dw_B_ddev[0, 0] = 7.2921150000000000e-5*t13
-    dw_B_ddev[0, 1] = 0.0
-    dw_B_ddev[1, 0] = c_q0*t17
-    dw_B_ddev[1, 1] = t15
-    dw_B_ddev[2, 0] = -s_q0*t17
-    dw_B_ddev[2, 1] = 7.2921150000000000e-5*t14
-    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1), np.moveaxis(df_B_ddev, (0, 1), (-2, -1)), np.moveaxis(dw_B_ddev, (0, 1), (-2, -1))
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    lat_ = _flat(lat, shape)
+    g_ = _flat(g, shape)
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    f_B = np.empty((3, _n))
+    w_B = np.empty((3, _n))
+    df_B_ddev = np.empty((6, _n))
+    dw_B_ddev = np.empty((6, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        lat = lat_[_part] if lat_.ndim else lat_
+        g = g_[_part] if g_.ndim else g_
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        q0 = alpha3 + 7.8539816339744831e-1
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*index)
+        _e = 2.0/(1.0 + _u*_u)
+        s_index = _u*_e
+        c_index = _e - 1.0
+        _u = np.tan(0.5*lat)
+        _e = 2.0/(1.0 + _u*_u)
+        s_lat = _u*_e
+        c_lat = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        t0 = s_index*s_tilt
+        t1 = c_alpha2*t0 + c_tilt*s_alpha2
+        t2 = c_index*s_tilt
+        t3 = s_alpha2*t0 - c_alpha2*c_tilt
+        t4 = c_q0*t3 + s_q0*t2
+        t5 = g*(s_q0*t3 - c_q0*t2)
+        t6 = c_lat*s_A
+        t7 = s_tilt*t6 - c_tilt*s_lat
+        t8 = c_A*c_lat
+        t9 = -c_tilt*t6 - s_lat*s_tilt
+        t10 = c_index*t8 + s_index*t9
+        t11 = c_alpha2*t10 + s_alpha2*t7
+        t12 = c_index*t9 - s_index*t8
+        t13 = c_alpha2*t7 - s_alpha2*t10
+        t14 = c_q0*t13 - s_q0*t12
+        t15 = 7.2921150000000000e-5*(c_q0*t12 + s_q0*t13)
+        t16 = t1*(-g)
+        t17 = 7.2921150000000000e-5*t11
+        f_B[0, _part] = t16
+        np.multiply(t4, -g, out=f_B[1, _part])
+        f_B[2, _part] = t5
+        np.multiply(7.2921150000000000e-5, t11, out=w_B[0, _part])
+        np.multiply(-7.2921150000000000e-5, t14, out=w_B[1, _part])
+        w_B[2, _part] = t15
+        np.multiply(t3, g, out=df_B_ddev[0, _part])
+        df_B_ddev[1, _part] = 0.0
+        np.multiply(c_q0, t16, out=df_B_ddev[2, _part])
+        df_B_ddev[3, _part] = t5
+        np.multiply(-s_q0, t16, out=df_B_ddev[4, _part])
+        np.multiply(t4, g, out=df_B_ddev[5, _part])
+        np.multiply(7.2921150000000000e-5, t13, out=dw_B_ddev[0, _part])
+        dw_B_ddev[1, _part] = 0.0
+        np.multiply(c_q0, t17, out=dw_B_ddev[2, _part])
+        dw_B_ddev[3, _part] = t15
+        np.multiply(-s_q0, t17, out=dw_B_ddev[4, _part])
+        np.multiply(7.2921150000000000e-5, t14, out=dw_B_ddev[5, _part])
+    return np.moveaxis(f_B.reshape((3,) + shape), 0, -1), np.moveaxis(w_B.reshape((3,) + shape), 0, -1), np.moveaxis(df_B_ddev.reshape((3, 2) + shape), (0, 1), (-2, -1)), np.moveaxis(dw_B_ddev.reshape((3, 2) + shape), (0, 1), (-2, -1))

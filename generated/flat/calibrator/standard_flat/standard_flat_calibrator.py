@@ -86,6 +86,7 @@ GL_BACK = (0.8872983346207417, 0.5, 0.1127016653792583, )
 GL_WEIGHTS = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778, )
 K_FORMS = ("full", "lower")
 _BLOCK = 4096
+_CHUNK = 8192  # elements per chunk of the embedded reference functions
 
 
 def _vector(value, size, name):
@@ -93,6 +94,13 @@ def _vector(value, size, name):
     if value.shape[-1:] != (size,):
         raise ValueError(f"{name} must have {size} elements along its last axis, got shape {value.shape}")
     return value
+
+
+def _flat(value, shape):
+    """The value over the broadcast shape, flattened (a view where numpy can); 0-d if it has one value."""
+    if value.size == 1:
+        return value.reshape(())
+    return np.broadcast_to(value, shape).reshape(-1)
 
 
 def reference(tilt, index, A, lat, g, deviations):
@@ -104,32 +112,54 @@ def reference(tilt, index, A, lat, g, deviations):
     g = np.asarray(g, dtype=np.float64)
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    q0 = alpha + index
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_lat = np.sin(lat)
-    c_lat = np.cos(lat)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    t0 = -s_tilt*g
-    t1 = 7.2921150000000000e-5*c_lat
-    t2 = -7.2921150000000000e-5*s_lat
-    t3 = c_A*t1
-    t4 = s_A*t1
-    t5 = s_tilt*t2 - c_tilt*t4
-    t6 = c_tilt*t2 + s_tilt*t4
-    f_B = np.empty((3,) + shape)
-    w_B = np.empty((3,) + shape)
-    f_B[0] = c_tilt*g
-    f_B[1] = c_q0*t0
-    f_B[2] = s_q0*t0
-    w_B[0] = -t6
-    w_B[1] = c_q0*t5 - s_q0*t3
-    w_B[2] = c_q0*t3 + s_q0*t5
-    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    lat_ = _flat(lat, shape)
+    g_ = _flat(g, shape)
+    alpha_ = _flat(deviations[..., 0], shape)
+    f_B = np.empty((3, _n))
+    w_B = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        lat = lat_[_part] if lat_.ndim else lat_
+        g = g_[_part] if g_.ndim else g_
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        q0 = alpha + index
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*lat)
+        _e = 2.0/(1.0 + _u*_u)
+        s_lat = _u*_e
+        c_lat = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        t0 = s_tilt*(-g)
+        t1 = 7.2921150000000000e-5*c_lat
+        t2 = -7.2921150000000000e-5*s_lat
+        t3 = c_A*t1
+        t4 = s_A*t1
+        t5 = s_tilt*t2 - c_tilt*t4
+        t6 = c_tilt*t2 + s_tilt*t4
+        np.multiply(c_tilt, g, out=f_B[0, _part])
+        np.multiply(c_q0, t0, out=f_B[1, _part])
+        np.multiply(s_q0, t0, out=f_B[2, _part])
+        np.negative(t6, out=w_B[0, _part])
+        np.subtract(c_q0*t5, s_q0*t3, out=w_B[1, _part])
+        np.add(c_q0*t3, s_q0*t5, out=w_B[2, _part])
+    return np.moveaxis(f_B.reshape((3,) + shape), 0, -1), np.moveaxis(w_B.reshape((3,) + shape), 0, -1)
 
 
 def rate_axes(tilt, index, deviations):
@@ -138,19 +168,27 @@ def rate_axes(tilt, index, deviations):
     index = np.asarray(index, dtype=np.float64)
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, deviations.shape[:-1])
-    alpha = deviations[..., 0]
-    q0 = alpha + index
-    s_q0 = np.sin(q0)
-    c_q0 = np.cos(q0)
-    u_tilt = np.empty((3,) + shape)
-    u_index = np.empty((3,) + shape)
-    u_tilt[0] = 0.0
-    u_tilt[1] = -s_q0
-    u_tilt[2] = c_q0
-    u_index[0] = -1.0
-    u_index[1] = 0.0
-    u_index[2] = 0.0
-    return np.moveaxis(u_tilt, 0, -1), np.moveaxis(u_index, 0, -1)
+    _n = int(np.prod(shape))
+    index_ = _flat(index, shape)
+    alpha_ = _flat(deviations[..., 0], shape)
+    u_tilt = np.empty((3, _n))
+    u_index = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        index = index_[_part] if index_.ndim else index_
+        alpha = alpha_[_part] if alpha_.ndim else alpha_
+        q0 = alpha + index
+        _u = np.tan(0.5*q0)
+        _e = 2.0/(1.0 + _u*_u)
+        s_q0 = _u*_e
+        c_q0 = _e - 1.0
+        u_tilt[0, _part] = 0.0
+        np.negative(s_q0, out=u_tilt[1, _part])
+        u_tilt[2, _part] = c_q0
+        u_index[0, _part] = -1.0
+        u_index[1, _part] = 0.0
+        u_index[2, _part] = 0.0
+    return np.moveaxis(u_tilt.reshape((3,) + shape), 0, -1), np.moveaxis(u_index.reshape((3,) + shape), 0, -1)
 
 
 def columns(triad, axis, accelerometer_K="full", accelerometer_K2=False, gyroscope_K="full", gyroscope_G=False):

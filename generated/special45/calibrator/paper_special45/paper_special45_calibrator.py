@@ -90,6 +90,7 @@ GL_BACK = (0.8872983346207417, 0.5, 0.1127016653792583, )
 GL_WEIGHTS = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778, )
 K_FORMS = ("full", "lower")
 _BLOCK = 4096
+_CHUNK = 8192  # elements per chunk of the embedded reference functions
 
 
 def _vector(value, size, name):
@@ -97,6 +98,13 @@ def _vector(value, size, name):
     if value.shape[-1:] != (size,):
         raise ValueError(f"{name} must have {size} elements along its last axis, got shape {value.shape}")
     return value
+
+
+def _flat(value, shape):
+    """The value over the broadcast shape, flattened (a view where numpy can); 0-d if it has one value."""
+    if value.size == 1:
+        return value.reshape(())
+    return np.broadcast_to(value, shape).reshape(-1)
 
 
 def reference(tilt, index, A, lat, g, deviations):
@@ -108,45 +116,72 @@ def reference(tilt, index, A, lat, g, deviations):
     g = np.asarray(g, dtype=np.float64)
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, A.shape, lat.shape, g.shape, deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    s_A = np.sin(A)
-    c_A = np.cos(A)
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_alpha3 = np.sin(alpha3)
-    c_alpha3 = np.cos(alpha3)
-    s_index = np.sin(index)
-    c_index = np.cos(index)
-    s_lat = np.sin(lat)
-    c_lat = np.cos(lat)
-    s_tilt = np.sin(tilt)
-    c_tilt = np.cos(tilt)
-    t0 = s_index*s_tilt
-    t1 = c_index*s_tilt
-    t2 = c_alpha2*t0 + c_tilt*s_alpha2
-    t3 = c_alpha2*c_tilt - s_alpha2*t0
-    t4 = 7.2921150000000000e-5*c_lat
-    t5 = -7.2921150000000000e-5*s_lat
-    t6 = c_A*t4
-    t7 = s_A*t4
-    t8 = s_tilt*t5 - c_tilt*t7
-    t9 = c_tilt*t5 + s_tilt*t7
-    t10 = c_index*t6 + s_index*t8
-    t11 = c_index*t8 - s_index*t6
-    t12 = c_alpha2*t10 + s_alpha2*t9
-    t13 = c_alpha2*t9 - s_alpha2*t10
-    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
-    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
-    f_B = np.empty((3,) + shape)
-    w_B = np.empty((3,) + shape)
-    f_B[0] = -t2*g
-    f_B[1] = -g*(s_q0*t1 - c_q0*t3)
-    f_B[2] = -g*(c_q0*t1 + s_q0*t3)
-    w_B[0] = t12
-    w_B[1] = s_q0*t11 - c_q0*t13
-    w_B[2] = c_q0*t11 + s_q0*t13
-    return np.moveaxis(f_B, 0, -1), np.moveaxis(w_B, 0, -1)
+    _n = int(np.prod(shape))
+    tilt_ = _flat(tilt, shape)
+    index_ = _flat(index, shape)
+    A_ = _flat(A, shape)
+    lat_ = _flat(lat, shape)
+    g_ = _flat(g, shape)
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    f_B = np.empty((3, _n))
+    w_B = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        tilt = tilt_[_part] if tilt_.ndim else tilt_
+        index = index_[_part] if index_.ndim else index_
+        A = A_[_part] if A_.ndim else A_
+        lat = lat_[_part] if lat_.ndim else lat_
+        g = g_[_part] if g_.ndim else g_
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        _u = np.tan(0.5*A)
+        _e = 2.0/(1.0 + _u*_u)
+        s_A = _u*_e
+        c_A = _e - 1.0
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*alpha3)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha3 = _u*_e
+        c_alpha3 = _e - 1.0
+        _u = np.tan(0.5*index)
+        _e = 2.0/(1.0 + _u*_u)
+        s_index = _u*_e
+        c_index = _e - 1.0
+        _u = np.tan(0.5*lat)
+        _e = 2.0/(1.0 + _u*_u)
+        s_lat = _u*_e
+        c_lat = _e - 1.0
+        _u = np.tan(0.5*tilt)
+        _e = 2.0/(1.0 + _u*_u)
+        s_tilt = _u*_e
+        c_tilt = _e - 1.0
+        t0 = s_index*s_tilt
+        t1 = c_index*s_tilt
+        t2 = c_alpha2*t0 + c_tilt*s_alpha2
+        t3 = c_alpha2*c_tilt - s_alpha2*t0
+        t4 = 7.2921150000000000e-5*c_lat
+        t5 = -7.2921150000000000e-5*s_lat
+        t6 = c_A*t4
+        t7 = s_A*t4
+        t8 = s_tilt*t5 - c_tilt*t7
+        t9 = c_tilt*t5 + s_tilt*t7
+        t10 = c_index*t6 + s_index*t8
+        t11 = c_index*t8 - s_index*t6
+        t12 = c_alpha2*t10 + s_alpha2*t9
+        t13 = c_alpha2*t9 - s_alpha2*t10
+        s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+        c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+        np.multiply(t2, -g, out=f_B[0, _part])
+        np.multiply(g, c_q0*t3 - s_q0*t1, out=f_B[1, _part])
+        np.multiply(-g, c_q0*t1 + s_q0*t3, out=f_B[2, _part])
+        w_B[0, _part] = t12
+        np.subtract(s_q0*t11, c_q0*t13, out=w_B[1, _part])
+        np.add(c_q0*t11, s_q0*t13, out=w_B[2, _part])
+    return np.moveaxis(f_B.reshape((3,) + shape), 0, -1), np.moveaxis(w_B.reshape((3,) + shape), 0, -1)
 
 
 def rate_axes(tilt, index, deviations):
@@ -155,26 +190,39 @@ def rate_axes(tilt, index, deviations):
     index = np.asarray(index, dtype=np.float64)
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(tilt.shape, index.shape, deviations.shape[:-1])
-    alpha2 = deviations[..., 0]
-    alpha3 = deviations[..., 1]
-    s_alpha2 = np.sin(alpha2)
-    c_alpha2 = np.cos(alpha2)
-    s_alpha3 = np.sin(alpha3)
-    c_alpha3 = np.cos(alpha3)
-    s_index = np.sin(index)
-    c_index = np.cos(index)
-    t0 = c_index*s_alpha2
-    s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
-    c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
-    u_tilt = np.empty((3,) + shape)
-    u_index = np.empty((3,) + shape)
-    u_tilt[0] = c_alpha2*c_index
-    u_tilt[1] = c_q0*t0 - s_index*s_q0
-    u_tilt[2] = -c_q0*s_index - s_q0*t0
-    u_index[0] = s_alpha2
-    u_index[1] = -c_alpha2*c_q0
-    u_index[2] = c_alpha2*s_q0
-    return np.moveaxis(u_tilt, 0, -1), np.moveaxis(u_index, 0, -1)
+    _n = int(np.prod(shape))
+    index_ = _flat(index, shape)
+    alpha2_ = _flat(deviations[..., 0], shape)
+    alpha3_ = _flat(deviations[..., 1], shape)
+    u_tilt = np.empty((3, _n))
+    u_index = np.empty((3, _n))
+    for _start in range(0, _n, _CHUNK):
+        _part = slice(_start, _start + _CHUNK)
+        index = index_[_part] if index_.ndim else index_
+        alpha2 = alpha2_[_part] if alpha2_.ndim else alpha2_
+        alpha3 = alpha3_[_part] if alpha3_.ndim else alpha3_
+        _u = np.tan(0.5*alpha2)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha2 = _u*_e
+        c_alpha2 = _e - 1.0
+        _u = np.tan(0.5*alpha3)
+        _e = 2.0/(1.0 + _u*_u)
+        s_alpha3 = _u*_e
+        c_alpha3 = _e - 1.0
+        _u = np.tan(0.5*index)
+        _e = 2.0/(1.0 + _u*_u)
+        s_index = _u*_e
+        c_index = _e - 1.0
+        t0 = c_index*s_alpha2
+        s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3)
+        c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3)
+        np.multiply(c_alpha2, c_index, out=u_tilt[0, _part])
+        np.subtract(c_q0*t0, s_index*s_q0, out=u_tilt[1, _part])
+        np.subtract(-c_q0*s_index, s_q0*t0, out=u_tilt[2, _part])
+        u_index[0, _part] = s_alpha2
+        np.multiply(-c_alpha2, c_q0, out=u_index[1, _part])
+        np.multiply(c_alpha2, s_q0, out=u_index[2, _part])
+    return np.moveaxis(u_tilt.reshape((3,) + shape), 0, -1), np.moveaxis(u_index.reshape((3,) + shape), 0, -1)
 
 
 def columns(triad, axis, accelerometer_K="full", accelerometer_K2=False, gyroscope_K="full", gyroscope_G=False):
