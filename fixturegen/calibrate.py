@@ -186,11 +186,17 @@ class TestStatistics:
         return self.n / self.duration
 
 
+#: Columns of the joint block [1, f, f*f, w, acc - f, gyr - w] (16) that make each triad's [z, e].
+_JOINT_COLUMNS = {"accelerometer": [0, 1, 2, 3, 4, 5, 6, 10, 11, 12], "gyroscope": [0, 7, 8, 9, 1, 2, 3, 13, 14, 15]}
+
+
 def accumulate(segment: SegmentLike, block: int = 4096) -> TestStatistics:
     """The sufficient statistics of one segment, accumulated in blocks of `block` samples.
 
-    Per block and triad the rows [z, e] (10 columns) are built in a buffer that stays in cache, and one
-    Gram product gives S_zz, S_ze and S_ee together; a row at a time this is the embedded C loop.
+    Per block the 16 distinct columns of both triads' [z, e] -- 1, f, f*f, w, acc - f, gyr - w -- are
+    built as the rows of a buffer that stays in cache (contiguous rows: 2x faster than a row-major
+    [z, e] here), and one Gram product per block gives S_zz, S_ze and S_ee of both triads together;
+    a row at a time this is the embedded C loop.
     """
     time = np.asarray(segment.time, dtype=float)
     n = time.shape[0]
@@ -200,23 +206,21 @@ def accumulate(segment: SegmentLike, block: int = 4096) -> TestStatistics:
     for name, array in arrays.items():
         if array.shape != (n, 3):
             raise CalibrationError(f"test {segment.test_id}: {name} has shape {array.shape}, expected ({n}, 3)")
-    grams = {triad: np.zeros((10, 10)) for triad in TRIADS}
-    rows = {triad: np.empty((min(block, n), 10)) for triad in TRIADS}
-    for triad in TRIADS:
-        rows[triad][:, 0] = 1.0
+    f_all, w_all, acc_all, gyr_all = (arrays[name].T for name in ("f_ref", "w_ref", "acc", "gyr"))
+    gram = np.zeros((16, 16))
+    columns = np.empty((16, min(block, n)))
+    columns[0] = 1.0
     for start in range(0, n, block):
         part = slice(start, min(n, start + block))
-        m = part.stop - part.start
-        f, w = arrays["f_ref"][part], arrays["w_ref"][part]
-        acc, gyr = rows["accelerometer"][:m], rows["gyroscope"][:m]
-        acc[:, 1:4] = f
-        np.multiply(f, f, out=acc[:, 4:7])
-        np.subtract(arrays["acc"][part], f, out=acc[:, 7:10])
-        gyr[:, 1:4] = w
-        gyr[:, 4:7] = f
-        np.subtract(arrays["gyr"][part], w, out=gyr[:, 7:10])
-        grams["accelerometer"] += acc.T @ acc
-        grams["gyroscope"] += gyr.T @ gyr
+        f, w = f_all[:, part], w_all[:, part]
+        c = columns[:, :part.stop - part.start]
+        c[1:4] = f
+        np.multiply(f, f, out=c[4:7])
+        c[7:10] = w
+        np.subtract(acc_all[:, part], f, out=c[10:13])
+        np.subtract(gyr_all[:, part], w, out=c[13:16])
+        gram += c @ c.T
+    grams = {triad: gram[np.ix_(index, index)] for triad, index in _JOINT_COLUMNS.items()}
     stats = {triad: TriadStatistics(n, g[:7, :7].copy(), g[:7, 7:].copy(), g[7:, 7:].copy()) for triad, g in grams.items()}
     period = (time[-1] - time[0]) / (n - 1)
     return TestStatistics(int(segment.test_id), str(segment.type), segment.axis, float(time[-1] - time[0] + period),

@@ -98,8 +98,12 @@ class Recording:
     @property
     def test_ids(self) -> list[int]:
         """Test ids in the order they appear."""
-        ids, first = np.unique(self.test_id, return_index=True)
-        return [int(i) for i in ids[np.argsort(first)]]
+        test_id = np.asarray(self.test_id)
+        if test_id.size == 0:
+            return []
+        # The first row of each test starts a run of equal ids: no sort of all rows needed.
+        starts = np.concatenate(([0], np.flatnonzero(test_id[1:] != test_id[:-1]) + 1))
+        return list(dict.fromkeys(int(i) for i in test_id[starts]))
 
     def rows_of(self, test_id: int) -> np.ndarray:
         return np.flatnonzero(self.test_id == test_id)
@@ -251,7 +255,8 @@ def _read_npz(path: Path) -> _Table:
     lengths = {name: array.shape[0] for name, array in data.items()}
     if len(set(lengths.values())) > 1:
         raise FixtureError(Location(path), f"columns of different lengths: {lengths}", "give every column n samples")
-    return _Table(path, list(data), {name: array.astype(float) for name, array in data.items()}, None, None)
+    # asarray: float64 columns (all but test_id, as write_recording stores them) are used as loaded.
+    return _Table(path, list(data), {name: np.asarray(array, dtype=float) for name, array in data.items()}, None, None)
 
 
 def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
@@ -362,7 +367,9 @@ def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarra
                       is_increment: bool, saturation: Mapping[str, float] | None, flatline_samples: int) -> None:
     for name in sensor_names:
         values = table.data[name]
-        finite = np.isfinite(values)
+        high, low = values.max(), values.min()  # nan if any value is; finite both only if all values are
+        all_finite = bool(np.isfinite(high) and np.isfinite(low))
+        finite = None if all_finite and not saturation else np.isfinite(values)
         if saturation:
             limit = saturation.get(name, saturation.get(name.split("_")[0].replace("dv", "acc").replace("dth", "gyr")))
             if limit is not None:
@@ -373,9 +380,15 @@ def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarra
                                        f"{float(values[row])!r} is at the saturation limit {limit:g} (SI rate units)",
                                        "the sensor was beyond its range here; re-run the test at a lower rate or "
                                        "leave the test out")
-        if not flatline_samples or not finite.any():
+        if not flatline_samples or not (all_finite or finite.any()):
             continue
-        rail = (values == np.nanmax(values)) | (values == np.nanmin(values))
+        if not all_finite:
+            high, low = np.nanmax(values), np.nanmin(values)
+        # A flat line at the rail is flatline_samples equal values at an extreme: with fewer values at
+        # either extreme there is none (the common case; the run search below costs ~6 ms a column).
+        if np.count_nonzero(values == high) < flatline_samples and np.count_nonzero(values == low) < flatline_samples:
+            continue
+        rail = (values == high) | (values == low)
         # Runs of identical consecutive values: boundaries where the value changes.
         change = np.concatenate(([True], values[1:] != values[:-1], [True]))
         edges = np.flatnonzero(change)
@@ -412,7 +425,10 @@ def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] 
     bad = np.zeros(time.shape[0], dtype=bool)
     reasons: dict[int, list[str]] = {}
     for name in checked:
-        not_finite = ~np.isfinite(table.data[name])
+        finite = np.isfinite(table.data[name])
+        if finite.all():
+            continue
+        not_finite = ~finite
         for row in np.flatnonzero(not_finite & ~bad):
             reasons.setdefault(int(row), []).append(name)
         bad |= not_finite
@@ -422,7 +438,7 @@ def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] 
         names = sorted({n for r in rows for n in reasons[int(r)]}, key=checked.index)
         exclusions.append(Exclusion(int(tid), tuple(table.row_label(int(r)) for r in rows),
                                     f"not finite: {', '.join(names)}"))
-    keep = ~bad
+    keep = ~bad if exclusions else slice(None)  # no copies of the columns when every row is kept
     starts = np.concatenate(([0], np.flatnonzero(np.diff(test_id) != 0) + 1))
     first_time = {int(test_id[s]): float(time[s]) for s in starts}
     acc = np.column_stack([table.data[n] for n in columns["acc"]])[keep]

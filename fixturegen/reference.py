@@ -195,6 +195,8 @@ class ReferenceModel:
 
     def motion(self, tilt, index, tilt_rate, index_rate) -> tuple[np.ndarray, np.ndarray]:
         """(f, w) with w the total angular rate, earth + table: what an ideal INS senses while turning."""
+        if np.ndim(tilt_rate) == 0 and np.ndim(index_rate) == 0 and tilt_rate == 0 and index_rate == 0:
+            return self.static(tilt, index)  # at rest: no table-rate terms to evaluate
         out = self._evaluate(tilt, index, ("reference", "rate_axes"))
         tilt_rate = np.reshape(np.asarray(tilt_rate, dtype=float), (-1, 1))
         index_rate = np.reshape(np.asarray(index_rate, dtype=float), (-1, 1))

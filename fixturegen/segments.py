@@ -85,11 +85,19 @@ def _model_for(test: TestSpec, reference_model) -> ReferenceModel:
     return reference_model[name]
 
 
-def _angles_at(plan: Plan, test: TestSpec, recording: Recording, rows: np.ndarray, relative: np.ndarray):
-    """Table angles at the sample stamps: encoders when recorded, else the plan's commanded angles."""
-    if recording.has_encoders:
-        return recording.tilt[rows], recording.index[rows]
-    return plan.table_angles(test, relative)
+def _blocks(test_id: np.ndarray) -> dict[int, slice]:
+    """Rows of each test id that occupies one contiguous block of rows (every test, in a recording
+    read_recording checked), as slices."""
+    test_id = np.asarray(test_id)
+    if test_id.size == 0:
+        return {}
+    starts = np.concatenate(([0], np.flatnonzero(test_id[1:] != test_id[:-1]) + 1))
+    stops = np.append(starts[1:], test_id.size)
+    ids = [int(i) for i in test_id[starts]]
+    counts: dict[int, int] = {}
+    for i in ids:
+        counts[i] = counts.get(i, 0) + 1
+    return {i: slice(int(a), int(b)) for i, a, b in zip(ids, starts, stops) if counts[i] == 1}
 
 
 def segments(plan: Plan, recording: Recording,
@@ -102,6 +110,7 @@ def segments(plan: Plan, recording: Recording,
     """
     dt = recording.dt or plan.dt
     known = set(plan.test_ids)
+    blocks = _blocks(recording.test_id)
     result = []
     for test_id in recording.test_ids:
         where = Location(recording.source or "recording", 0, 0, f"test {test_id}")
@@ -110,12 +119,17 @@ def segments(plan: Plan, recording: Recording,
                                "read the recording with the plan it was made with")
         test = plan.test(test_id)
         model = _model_for(test, reference_model)
-        rows = recording.rows_of(test_id)
-        start = recording.first_time.get(test_id, float(recording.time[rows[0]]))
-        # Position of each sample on the test's grid; the stamp of increments ends their interval.
-        grid = np.round((recording.time[rows] - start) / dt).astype(np.int64)
-        offset = 1 if recording.from_increments else 0
+        # A test's rows: a slice (views, no copies) where they are one block, as read_recording ensures.
+        rows = blocks.get(test_id)
+        if rows is None:
+            rows = recording.rows_of(test_id)
+        first = rows.start if isinstance(rows, slice) else rows[0]
+        start = recording.first_time.get(test_id, float(recording.time[first]))
         trimmed = 0
+        grid = None
+        if (test.type == "rate" and test.turns) or not recording.has_encoders:
+            # Position of each sample on the test's grid; the stamp of increments ends their interval.
+            grid = np.round((recording.time[rows] - start) / dt).astype(np.int64)
         if test.type == "rate" and test.turns:
             needed = plan.n_samples(test)
             if grid[-1] + 1 < needed:
@@ -123,10 +137,17 @@ def segments(plan: Plan, recording: Recording,
                                    f"turn(s) at {math.degrees(test.rate_rad_s):g} deg/s need {needed}",
                                    "record the whole turns, or give the test a duration instead of turns")
             keep = grid < needed
-            trimmed = int((~keep).sum())
-            rows, grid = rows[keep], grid[keep]
-        relative = (grid + offset) * dt
-        tilt, index = _angles_at(plan, test, recording, rows, relative)
+            kept = int(keep.sum())
+            trimmed = len(keep) - kept
+            if isinstance(rows, slice) and keep[:kept].all():  # time increases: the whole turns come first
+                rows, grid = slice(rows.start, rows.start + kept), grid[:kept]
+            else:
+                rows = (np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows)[keep]
+                grid = grid[keep]
+        if recording.has_encoders:
+            tilt, index = recording.tilt[rows], recording.index[rows]
+        else:
+            tilt, index = plan.table_angles(test, (grid + (1 if recording.from_increments else 0)) * dt)
         tilt_rate, index_rate = plan.table_rates(test)
         if test.type == "rate" and test.turns and recording.has_encoders:
             turning = tilt if test.axis == "tilt" else index
@@ -145,10 +166,11 @@ def segments(plan: Plan, recording: Recording,
             w_ref = np.einsum("nkj,k->nj", w.reshape(-1, 3, 3), _GL_WEIGHTS)
         else:
             f_ref, w_ref = model.motion(tilt, index, tilt_rate, index_rate)
-        result.append(Segment(test_id, test.type, test.axis, recording.time[rows], recording.acc[rows],
+        time = recording.time[rows]
+        result.append(Segment(test_id, test.type, test.axis, time, recording.acc[rows],
                               recording.gyr[rows], f_ref, w_ref, test.mounting or DEFAULT_MOUNTING,
                               test.rate_rad_s or 0.0, tilt, index, recording.has_encoders, trimmed,
-                              len(rows) * dt))
+                              len(time) * dt))
     return result
 
 
