@@ -7,7 +7,11 @@ The recording: the shipped plan standard_flat with its sample rate raised to `--
 outputs, encoders), written by `recording.write_recording` (NPZ uncompressed, `np.savez`) and as CSV.
 The plan's calibrator is rendered exactly as `fixturegen generate` renders the shipped plans' ones.
 
-Medians over `--repeat` runs, all in one process:
+Medians over `--repeat` runs, all in one process, pinned to one core (`--cpu`, default the last allowed):
+  * the full CLI, `fixturegen calibrate PLAN NPZ --out DIR --K2 --G` (cli.main in this process: plan
+    YAML, read_recording, segments + calibrate compensated *and* uncompensated for the report's Table 1,
+    identifiability, calibration.json, report.md with its plots), with its parts timed by wrappers and
+    the report writing (JSON + report.md + plots) reported separately;
   * end to end from NPZ, three ways: fixturegen (read_recording + segments + calibrate), the generated
     numpy calibrator (calibrate_npz), the generated C calibrator (np.load + one C loop over the
     samples calling add_sample, then solve, through ctypes);
@@ -21,7 +25,10 @@ and checks that every path's coefficients agree with fixturegen's to 1e-9 relati
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import io
+import os
 import sys
 import tempfile
 import time
@@ -64,7 +71,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--rate", type=float, default=720.0, help="sample rate of the benchmark plan (Hz)")
+    parser.add_argument("--cpu", type=int, default=None, help="core to pin to (default: the last allowed one)")
     args = parser.parse_args()
+    cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -120,6 +130,7 @@ def main() -> None:
             return driver.run(library, test_index, acc, gyr, data["tilt_rad"], data["index_rad"], 0,
                               float(np.median(step)), bits)
 
+        t_cli, cli_parts = cli_time(plan_path, npz, tmp / "cli_out", args.repeat)
         t_fg, result = median_time(fixturegen_end_to_end, args.repeat)
         t_py, python = median_time(lambda: generated.calibrate_npz(npz, **MODEL.to_dict()), args.repeat)
         t_c_e2e, (status, theta_c, _, _) = median_time(c_end_to_end, args.repeat)
@@ -142,11 +153,18 @@ def main() -> None:
             lambda: driver.run(library, test_index, acc, gyr, None, None, 0, rec.dt, bits), args.repeat)
         assert status == 0 and status_cmd == 0
 
+    t_report = cli_parts["report"]
+    print(f"pinned to cpu {cpu}; load average {open('/proc/loadavg').read().split()[0]}")
     print(f"\n{'end to end from NPZ (median of %d)' % args.repeat:44s} {'s':>8s}  naive / this")
+    print(f"{'  fixturegen calibrate CLI, all of it':44s} {t_cli:8.3f}  {t_naive / t_cli:6.1f}x")
+    print(f"{'  ... without report writing':44s} {t_cli - t_report:8.3f}  {t_naive / (t_cli - t_report):6.1f}x")
     print(f"{'  fixturegen: read + segments + calibrate':44s} {t_fg:8.3f}  {t_naive / t_fg:6.1f}x")
     print(f"{'  generated numpy calibrator (calibrate_npz)':44s} {t_py:8.3f}  {t_naive / t_py:6.1f}x")
     print(f"{'  generated C calibrator (np.load + C loop)':44s} {t_c_e2e:8.3f}  {t_naive / t_c_e2e:6.1f}x")
     print(f"{'  naive: read + segments + stacked lstsq':44s} {t_naive:8.3f}  {1.0:6.1f}x")
+    print(f"{'parts of the CLI (median, s)':44s}")
+    for name, value in cli_parts.items():
+        print(f"  {name:42s} {value:8.3f}")
     print(f"{'parts':44s}")
     print(f"{'  np.load of the NPZ':44s} {t_npz:8.3f}")
     print(f"{'  read_recording (NPZ, all checks)':44s} {t_read_npz:8.3f}")
@@ -176,6 +194,50 @@ def main() -> None:
           f"{'met' if max(worst.values()) <= 1e-9 else 'NOT met'}")
     if max(worst.values()) > 1e-9:
         raise SystemExit("coefficients differ by more than 1e-9")
+
+
+def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float, dict[str, float]]:
+    """Median wall time of `fixturegen calibrate` (cli.main, this process) and of its parts."""
+    from fixturegen import calibrate as calibrate_module, cli, identifiability, plan as plan_module
+    from fixturegen import recording as recording_module, report, segments as segments_module
+
+    wrapped = {"load_plan (YAML)": (plan_module, "load_plan"), "read_recording": (recording_module, "read_recording"),
+               "segments (both variants)": (segments_module, "segments"),
+               "calibrate (both variants)": (calibrate_module, "calibrate"),
+               "identifiability": (identifiability, "analyse"),
+               "file hashes (SHA-256 of plan, recording)": (report, "file_hash"),
+               "report": (report, "write_report"), "calibration.json": (report, "write_calibration_json")}
+    spent: dict[str, float] = {}
+    originals = {name: getattr(module, attribute) for name, (module, attribute) in wrapped.items()}
+
+    def timed(name, function):
+        def call(*a, **k):
+            started = time.perf_counter()
+            try:
+                return function(*a, **k)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - started
+        return call
+
+    argv = ["calibrate", str(plan_path), str(npz), "--out", str(out), "--K2", "--G"]
+    totals, parts = [], {name: [] for name in wrapped}
+    try:
+        for name, (module, attribute) in wrapped.items():
+            setattr(module, attribute, timed(name, originals[name]))
+        for _ in range(repeat + 1):  # the first run imports matplotlib and friends: not counted
+            spent.clear()
+            started = time.perf_counter()
+            with contextlib.redirect_stdout(io.StringIO()):
+                assert cli.main(argv) == 0
+            totals.append(time.perf_counter() - started)
+            for name in wrapped:
+                parts[name].append(spent.get(name, 0.0))
+    finally:
+        for name, (module, attribute) in wrapped.items():
+            setattr(module, attribute, originals[name])
+    medians = {name: float(np.median(values[1:])) for name, values in parts.items()}
+    medians["report"] += medians.pop("calibration.json")
+    return float(np.median(totals[1:])), medians
 
 
 def _test_index(test_id: np.ndarray, ids: list[int]) -> np.ndarray:

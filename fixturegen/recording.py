@@ -256,7 +256,9 @@ def _read_npz(path: Path) -> _Table:
     if len(set(lengths.values())) > 1:
         raise FixtureError(Location(path), f"columns of different lengths: {lengths}", "give every column n samples")
     # asarray: float64 columns (all but test_id, as write_recording stores them) are used as loaded.
-    return _Table(path, list(data), {name: np.asarray(array, dtype=float) for name, array in data.items()}, None, None)
+    # test_id may stay an integer array (write_recording stores int64): no float round trip.
+    return _Table(path, list(data), {name: array if name == "test_id" and array.dtype.kind == "i"
+                                     else np.asarray(array, dtype=float) for name, array in data.items()}, None, None)
 
 
 def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
@@ -305,16 +307,17 @@ def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, 
     n = time.shape[0]
     if n < 2:
         raise FixtureError(Location(table.path), f"{n} sample(s)", "a recording needs at least two samples")
-    for name, values in (("time_s", time), ("test_id", raw_ids)):
+    integer_ids = raw_ids.dtype.kind == "i"  # an NPZ's int64 column: finite, whole numbers
+    for name, values in (("time_s", time),) + ((("test_id", raw_ids),) if not integer_ids else ()):
         row = _first(~np.isfinite(values))
         if row is not None:
             raise FixtureError(table.location(row, name), f"{name} is {float(values[row])}",
                                "every sample needs a finite time and test id; a row cannot be placed without them")
-    row = _first(raw_ids != np.round(raw_ids))
+    row = None if integer_ids else _first(raw_ids != np.round(raw_ids))
     if row is not None:
         raise FixtureError(table.location(row, "test_id"), f"test id {float(raw_ids[row])!r} is not a whole number",
                            "give the plan's integer test id")
-    test_id = raw_ids.astype(np.int64)
+    test_id = raw_ids.astype(np.int64, copy=False)
     step = np.diff(time)
     row = _first(step <= 0)
     if row is not None:
@@ -441,8 +444,10 @@ def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] 
     keep = ~bad if exclusions else slice(None)  # no copies of the columns when every row is kept
     starts = np.concatenate(([0], np.flatnonzero(np.diff(test_id) != 0) + 1))
     first_time = {int(test_id[s]): float(time[s]) for s in starts}
-    acc = np.column_stack([table.data[n] for n in columns["acc"]])[keep]
-    gyr = np.column_stack([table.data[n] for n in columns["gyr"]])[keep]
+    # (n, 3) views of (3, n) copies: each column is copied contiguously (column_stack's strided
+    # writes cost twice as much), and the estimator reads them by column.
+    acc = np.array([table.data[n] for n in columns["acc"]]).T[keep]
+    gyr = np.array([table.data[n] for n in columns["gyr"]]).T[keep]
     dv = dth = None
     if is_increment:
         dv, dth = acc, gyr
