@@ -11,8 +11,14 @@ first; then a warm-up run each, then `--repeats` repeats, each running every imp
 new random order (fixed seed), pinned to one core; ns/call reported as median, min and IQR.
 Instructions per call come from callgrind (deterministic); runtime libm trig calls from the same
 objects linked with --wrap=sin,cos,sincos; "trig call sites" are the static calls in the object.
-The numpy part times the generated numpy `reference` and lambdify(cse=True), interleaved the same
-way. Needs: gcc, g++, valgrind, symforce (pip, `bench` extra), casadi.
+The numpy part times the generated numpy `reference` and lambdify(cse=True) of the derivation's
+f_B, w_B, interleaved the same way, on the same float64 arrays of 1e6 elements: every input an
+array ("all inputs vary"; lambdify gets the two deviation columns as the same strided views the
+generated function takes them from), and only tilt and index arrays with A, lat, g, deviations
+scalars (how ReferenceModel calls it). Both materialise the same 6e6 doubles: the generated function
+returns f_B, w_B as (n, 3) views of (3, n) buffers, lambdify a list of six (n,) arrays (a scalar
+where an output does not depend on the arrays); neither result is copied further.
+Needs: gcc, g++, valgrind, symforce (pip, `bench` extra), casadi.
 """
 
 from __future__ import annotations
@@ -318,16 +324,22 @@ def numpy_benchmark(sd, repeats: int, size: int = 1_000_000, seed: int = 1):
     symbols = [TILT, INDEX, AZIMUTH, LAT, G, *sd.deviation_symbols]
     lambdified = sp.lambdify(symbols, [*sd.f_B, *sd.w_B], "numpy", cse=True)
 
-    def ours():
-        return module.reference(tilt, index, azimuth, lat, g, deviations)
+    site = (azimuth[0], lat[0], g[0], deviations[0])  # one site and fixture, as ReferenceModel passes them
 
-    def theirs():  # lambdify's caller has to split the deviations; its outputs stay a list of 6
-        return lambdified(tilt, index, azimuth, lat, g, deviations[:, 0], deviations[:, 1])
-
-    f, w = ours()
-    worst = float(np.max(np.abs(np.stack(theirs(), axis=-1) - np.concatenate([f, w], axis=-1))))
+    calls = {
+        "generated numpy, all inputs vary": lambda: module.reference(tilt, index, azimuth, lat, g, deviations),
+        # lambdify's caller has to split the deviations; its outputs stay a list of 6
+        "lambdify (cse=True), all inputs vary": lambda: lambdified(tilt, index, azimuth, lat, g, deviations[:, 0],
+                                                                   deviations[:, 1]),
+        "generated numpy, tilt and index vary": lambda: module.reference(tilt, index, *site),
+        "lambdify (cse=True), tilt and index vary": lambda: lambdified(tilt, index, *site[:3], *site[3]),
+    }
+    worst = 0.0
+    for ours, theirs in (list(calls)[:2], list(calls)[2:]):
+        f, w = calls[ours]()
+        expected = np.stack(np.broadcast_arrays(*calls[theirs]()), axis=-1)
+        worst = max(worst, float(np.max(np.abs(expected - np.concatenate([f, w], axis=-1)))))
     assert worst < 1e-12, worst
-    calls = {"generated numpy": ours, "lambdify (cse=True)": theirs}
     times = {name: [] for name in calls}
     for call in calls.values():  # warm-up: page faults of the first allocations
         call()
@@ -440,14 +452,16 @@ def main() -> int:
             print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {median / base:.2f} | {counted} | "
                   f"{runtime_trig[i]} | {trig_calls(obj, only)} |")
     numpy_times, worst = numpy_benchmark(sd, args.numpy_repeats, seed=args.seed)
-    lam = summary(numpy_times["lambdify (cse=True)"])[0]
     print()
-    print(f"numpy, 1e6 elements, {args.numpy_repeats} repeats interleaved, same arrays (agree to {worst:.1e})")
-    print("| numpy, 1e6 elements | median ns/element | min | IQR | ratio to lambdify |")
+    print(f"numpy, 1e6 elements, {args.numpy_repeats} repeats interleaved, same arrays, pinned to cpu {cpu} "
+          f"(agree to {worst:.1e})")
+    print("| numpy, 1e6 elements | median ns/element | min | IQR | lambdify / this (median) |")
     print("|---|---|---|---|---|")
     for name, values in numpy_times.items():
         median, low, iqr = summary(values)
-        print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {median / lam:.2f} |")
+        scenario = name.split(", ", 1)[1]
+        lam = summary(numpy_times[f"lambdify (cse=True), {scenario}"])[0]
+        print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {lam / median:.2f} |")
     return 0
 
 
