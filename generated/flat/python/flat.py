@@ -81,7 +81,8 @@ def correction(deviations):
         deviations: measured fixture deviations, in this order: alpha [rad], shape (..., 1)
     Returns:
         C_B_X: correction DCM C_B^X, row-major [1], shape (..., 3, 3)
-    Total ops per element: 3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos)
+    Total ops per element: 3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     deviations = _vector(deviations, 1, "deviations")
     shape = np.broadcast_shapes(deviations.shape[:-1])
@@ -117,7 +118,8 @@ def dcm(tilt, index, A, deviations):
         deviations: measured fixture deviations, in this order: alpha [rad], shape (..., 1)
     Returns:
         C_N_X: DCM C_N^X, row-major [1], shape (..., 3, 3)
-    Total ops per element: 26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos)
+    Total ops per element: 26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -178,7 +180,8 @@ def reference(tilt, index, A, lat, g, deviations):
     Returns a tuple:
         f_B: specific force sensed at rest in the body frame X: -C_N^X [0, 0, g] [m/s^2], shape (..., 3)
         w_B: earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat] [rad/s], shape (..., 3)
-    Total ops per element: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos)
+    Total ops per element: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -247,7 +250,8 @@ def rate_axes(tilt, index, deviations):
     Returns a tuple:
         u_tilt: body rate per unit tilt-axis rate [rad/s per rad/s], shape (..., 3)
         u_index: body rate per unit index-axis rate [rad/s per rad/s], shape (..., 3)
-    Total ops per element: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos)
+    Total ops per element: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -291,7 +295,8 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
         w_B: earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat] [rad/s], shape (..., 3)
         df_B_ddev: d f_B / d deviations, row-major 3 x n [m/s^2/rad], shape (..., 3)
         dw_B_ddev: d w_B / d deviations, row-major 3 x n [rad/s/rad], shape (..., 3)
-    Total ops per element: 35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos)
+    Total ops per element: 35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)

@@ -81,7 +81,8 @@ def correction(deviations):
         deviations: measured fixture deviations, in this order: alpha2, alpha3 [rad], shape (..., 2)
     Returns:
         C_B_X: correction DCM C_B^X, row-major [1], shape (..., 3, 3)
-    Total ops per element: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos)
+    Total ops per element: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     deviations = _vector(deviations, 2, "deviations")
     shape = np.broadcast_shapes(deviations.shape[:-1])
@@ -130,7 +131,8 @@ def dcm(tilt, index, A, deviations):
         deviations: measured fixture deviations, in this order: alpha2, alpha3 [rad], shape (..., 2)
     Returns:
         C_N_X: DCM C_N^X, row-major [1], shape (..., 3, 3)
-    Total ops per element: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos)
+    Total ops per element: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -212,7 +214,8 @@ def reference(tilt, index, A, lat, g, deviations):
     Returns a tuple:
         f_B: specific force sensed at rest in the body frame X: -C_N^X [0, 0, g] [m/s^2], shape (..., 3)
         w_B: earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat] [rad/s], shape (..., 3)
-    Total ops per element: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos)
+    Total ops per element: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -299,7 +302,8 @@ def rate_axes(tilt, index, deviations):
     Returns a tuple:
         u_tilt: body rate per unit tilt-axis rate [rad/s per rad/s], shape (..., 3)
         u_index: body rate per unit index-axis rate [rad/s per rad/s], shape (..., 3)
-    Total ops per element: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos)
+    Total ops per element: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
@@ -355,7 +359,8 @@ def reference_jacobian(tilt, index, A, lat, g, deviations):
         w_B: earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat] [rad/s], shape (..., 3)
         df_B_ddev: d f_B / d deviations, row-major 3 x n [m/s^2/rad], shape (..., 3, 2)
         dw_B_ddev: d w_B / d deviations, row-major 3 x n [rad/s/rad], shape (..., 3, 2)
-    Total ops per element: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos)
+    Total ops per element: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); here each sin/cos pair is
+    computed as 1 tan, 3 mul, 2 add and 1 div (numpy vectorises tan, not sin and cos).
     """
     tilt = np.asarray(tilt, dtype=np.float64)
     index = np.asarray(index, dtype=np.float64)
