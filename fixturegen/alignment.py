@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fixturegen import earth
-from fixturegen.attitude import euler_from_dcm, rot_z
+from fixturegen.attitude import euler_from_dcm, rot_z, vee
 from fixturegen.static_references import local_gravity, static_body_references
 from fixturegen.units import DEG
 
@@ -189,9 +189,7 @@ def misalignment_between(c_n_b_true: np.ndarray, c_n_b_estimate: np.ndarray) -> 
     Read from the skew part of ``C_true^T C_est``, so it is exact to first order and
     ``e_D`` equals the heading difference for a pure heading error.
     """
-    m = np.asarray(c_n_b_true, dtype=float).T @ np.asarray(c_n_b_estimate, dtype=float)
-    skew = 0.5 * (m - m.T)
-    return -np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
+    return -vee(np.asarray(c_n_b_true, dtype=float).T @ np.asarray(c_n_b_estimate, dtype=float))
 
 
 def heading_error_effect(c_n_b: np.ndarray, heading_error: float, lat_rad: float, height_m: float = 0.0,

@@ -56,9 +56,19 @@ def euler_from_dcm(c_n_b: np.ndarray) -> tuple:
 
 
 def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``[v x]`` of a 3-vector, so that ``skew(a) @ b == cross(a, b)``."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    """Cross-product matrix ``[v x]`` of 3-vectors (shape ``(..., 3)``), so that ``skew(a) @ b == cross(a, b)``."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def vee(m: np.ndarray) -> np.ndarray:
+    """The vector of the skew-symmetric part of ``m``: ``vee(skew(v)) == v``, and for any matrix
+    ``vee(m) = vee((m - m^T) / 2)``."""
+    m = np.asarray(m, dtype=float)
+    return 0.5 * np.array([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]]).T
 
 
 def quaternion_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -141,7 +151,7 @@ def rotation_angle_between(c_a: np.ndarray, c_b: np.ndarray) -> float:
     Uses the skew and symmetric parts together (``atan2``), so it is accurate for tiny angles too.
     """
     r = np.asarray(c_a, dtype=float).T @ np.asarray(c_b, dtype=float)
-    sine = 0.5 * np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    sine = np.linalg.norm(vee(r))
     cosine = 0.5 * (np.trace(r) - 1.0)
     return float(np.arctan2(sine, cosine))
 

@@ -20,14 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from .attitude import skew, vee
 from .derive import FixtureDerivation, StationDerivation
 from .units import ARCSEC
-
-
-def vee(skew) -> np.ndarray:
-    """The vector of the skew-symmetric part: vee([v x]) = v for [v x] = [[0,-v3,v2],[v3,0,-v1],[-v2,v1,0]]."""
-    m = np.asarray(skew, dtype=float)
-    return 0.5 * np.array([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]]).T
 
 
 def trace(c) -> float:
@@ -83,7 +78,7 @@ def first_order(fd: FixtureDerivation, samples: int = 2000, seed: int = 1) -> Fi
 
     def remainder(delta: np.ndarray) -> float:
         phi = j @ delta
-        linear = np.eye(3) - np.array([[0, -phi[2], phi[1]], [phi[2], 0, -phi[0]], [-phi[1], phi[0], 0]])
+        linear = np.eye(3) - skew(phi)
         return float(np.max(np.abs(np.array(exact(*delta), dtype=float) - linear)))
 
     ranges = np.array([[float(d.range[0]), float(d.range[1])] for d in fd.fixture.deviations]).reshape(-1, 2)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import earth
+from .attitude import skew
 from .imu_model import ImuModel
 from .navigation import InitialState
 from .simulate import G0, Truth, gauss_markov, quantise
@@ -138,13 +139,6 @@ class VibrationRecord:
         return InitialState(self.lat, self.lon, self.height, self.c_n_b(0), tuple(self.velocity_ned[0]))
 
 
-def _skew_stack(v: np.ndarray) -> np.ndarray:
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return out
-
-
 def _coefficients(angle: np.ndarray) -> tuple:
     """sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3, accurate for tiny t (series below 1e-2)."""
     small = angle < 1e-2
@@ -160,7 +154,7 @@ def rotation_passive(theta: np.ndarray) -> np.ndarray:
     """``C_R^B = exp(-[theta x])`` of rotation vectors ``theta`` (..., 3): the frame R turned by theta."""
     theta = np.asarray(theta, dtype=float)
     s1, s2, _ = _coefficients(np.linalg.norm(theta, axis=-1))
-    k = _skew_stack(theta)
+    k = skew(theta)
     return np.eye(3) - s1[..., None, None] * k + s2[..., None, None] * (k @ k)
 
 
