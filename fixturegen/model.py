@@ -138,11 +138,20 @@ Document = Union[Turntable, Fixture, Station]
 
 
 def source_hash(paths) -> str:
-    """SHA-256 over the bytes of the given files, in order (names excluded: machine-independent)."""
+    """SHA-256 over the bytes of the given files, in order (names excluded: machine-independent).
+
+    Read in 1 MiB chunks, so that hashing a large recording does not hold it in memory."""
     digest = hashlib.sha256()
     for path in paths:
-        digest.update(Path(path).read_bytes())
+        with open(path, "rb") as handle:
+            for chunk in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(chunk)
     return digest.hexdigest()
+
+
+def file_hash(path: str | Path) -> str:
+    """SHA-256 of one file's bytes (plan and recording hashes in calibration.json and the calibrators)."""
+    return source_hash([path])
 
 
 # --- reading YAML with positions ----------------------------------------------------------------

@@ -20,7 +20,6 @@ file directly.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 
 from .calibrate import AXES, TRIADS, CalibrationResult
 from .imu_model import DEG_PER_HOUR, MICRO_G, PPM
+from .model import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
 from .units import ARCSEC
 
 SCHEMA = "fixturegen.calibration/1"
@@ -39,14 +39,6 @@ UNITS = {
     "gyroscope.bias": "rad/s", "gyroscope.K": "1", "gyroscope.G": "rad/s per m/s^2",
     "gyroscope.noise_density": "rad/sqrt(s)", "residuals": "m/s^2 (accelerometer), rad/s (gyroscope)",
 }
-
-
-def file_hash(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def calibration_document(result: CalibrationResult, hashes: dict[str, str], compensation: bool,

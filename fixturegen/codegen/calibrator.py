@@ -16,7 +16,6 @@ reason): their references need other fixtures or mounting rotations.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 from pathlib import Path
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FixtureError, Location
+from ..model import file_hash
 from ..plan import DEFAULT_MOUNTING, Plan, load_plan
 from .backends.python import CHUNK, PythonBackend
 
@@ -116,7 +116,7 @@ def plan_context(plan: Plan, context: dict) -> dict:
         **{k: v for k, v in context.items() if k != "derivation"},
         "plan": name, "plan_description": " ".join(plan.description.split()), "prefix": prefix,
         "PREFIX": prefix.upper(), "plan_source": _plan_source(plan, station_sources),
-        "plan_hash": hashlib.sha256(Path(plan.path).read_bytes()).hexdigest(), "tests": tests, "n_tests": len(tests),
+        "plan_hash": file_hash(plan.path), "tests": tests, "n_tests": len(tests),
         "sample_rate": literal(plan.sample_rate_hz), "sample_period": literal(plan.dt),
         "azimuth": literal(float(nominal[symbols[2]])), "latitude": literal(float(nominal[symbols[3]])),
         "gravity": literal(float(nominal[symbols[4]])),
