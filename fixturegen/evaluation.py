@@ -16,7 +16,7 @@ import numpy as np
 from . import earth
 from .alignment import FineAlignment, fine_alignment, misalignment_between
 from .calibrate import CalibrationModel, CalibrationResult, calibrate
-from .imu_model import DEG_PER_HOUR, ImuModel
+from .imu_model import DEG_PER_HOUR, MICRO_G, ImuModel
 from .navigation import InitialState, NavigationResult, navigate
 from .plan import Plan, TestSpec
 from .reference import ReferenceModel
@@ -97,9 +97,9 @@ class CalibrationPair:
                 self.uncompensated.mean_absolute_error()["gyroscope"] / DEG_PER_HOUR)
 
     def accel_mae_ug(self) -> tuple[np.ndarray, np.ndarray]:
-        micro_g = 9.80665e-6
-        return (self.compensated.mean_absolute_error()["accelerometer"] / micro_g,
-                self.uncompensated.mean_absolute_error()["accelerometer"] / micro_g)
+        """Table 1: MAE of the test-mean accelerometer residuals (micro-g), (compensated, uncompensated)."""
+        return (self.compensated.mean_absolute_error()["accelerometer"] / MICRO_G,
+                self.uncompensated.mean_absolute_error()["accelerometer"] / MICRO_G)
 
 
 def calibrate_both(plan: Plan, recording, model: CalibrationModel = EVALUATION_MODEL) -> CalibrationPair:

@@ -24,6 +24,7 @@ import numpy as np
 from .units import ARCSEC, DEG
 
 #: Engineering units used in reports (files store SI).
+G0 = 9.80665  # standard gravity, m/s^2: the 'g' of micro-g, micro-g/g^2 and deg/h/g
 MICRO_G = 9.80665e-6  # m/s^2
 DEG_PER_HOUR = DEG / 3600.0  # rad/s
 PPM = 1e-6
@@ -128,4 +129,4 @@ class ImuModel:
                    GyroModel(gyr.get("bias", np.zeros(3)), gyr.get("K", np.zeros((3, 3))), gyr.get("G")))
 
 
-__all__ = ["AccelerometerModel", "GyroModel", "ImuModel", "MICRO_G", "DEG_PER_HOUR", "PPM", "ARCSEC"]
+__all__ = ["AccelerometerModel", "GyroModel", "ImuModel", "G0", "MICRO_G", "DEG_PER_HOUR", "PPM", "ARCSEC"]

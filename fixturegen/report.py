@@ -26,12 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from .calibrate import AXES, TRIADS, CalibrationResult
-from .imu_model import DEG_PER_HOUR, MICRO_G, PPM
+from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
 from .model import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
 from .units import ARCSEC
 
 SCHEMA = "fixturegen.calibration/1"
-G0 = 9.80665  # m/s^2 per g, for g-sensitivity and K2 in engineering units
 
 UNITS = {
     "accelerometer.bias": "m/s^2", "accelerometer.K": "1", "accelerometer.K2": "1/(m/s^2)",

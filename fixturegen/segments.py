@@ -24,9 +24,10 @@ from .plan import DEFAULT_MOUNTING, Plan, TestSpec
 from .recording import Recording
 from .reference import ReferenceModel
 
-#: 3-point Gauss-Legendre on [0, 1]: exact to ~1e-17 relative for the interval means of a constant-rate test.
-_GL_NODES = 0.5 + 0.5 * np.array([-math.sqrt(3 / 5), 0.0, math.sqrt(3 / 5)])
-_GL_WEIGHTS = np.array([5 / 18, 8 / 18, 5 / 18])
+#: 3-point Gauss-Legendre nodes on [0, 1] and weights (summing to 1): exact to ~1e-17 relative for the
+#: interval means of a constant-rate test. The simulator and the generated calibrators use these too.
+GL_NODES = 0.5 + 0.5 * np.array([-math.sqrt(3 / 5), 0.0, math.sqrt(3 / 5)])
+GL_WEIGHTS = np.array([5 / 18, 8 / 18, 5 / 18])
 #: Encoder travel over whole turns may differ from the plan's by this much before it is an error.
 TURN_TOLERANCE_RAD = math.radians(0.5)
 
@@ -158,12 +159,12 @@ def segments(plan: Plan, recording: Recording,
                                    "check that the recording belongs to this plan (rates, turns, test ids)")
         if recording.from_increments and test.type == "rate":
             # Mean over [t - dt, t]: nodes inside the interval, angle going back at the commanded rate.
-            back = (1.0 - _GL_NODES[None, :]) * dt
+            back = (1.0 - GL_NODES[None, :]) * dt
             node_tilt = (tilt[:, None] - tilt_rate * back).ravel()
             node_index = (index[:, None] - index_rate * back).ravel()
             f, w = model.motion(node_tilt, node_index, tilt_rate, index_rate)
-            f_ref = np.einsum("nkj,k->nj", f.reshape(-1, 3, 3), _GL_WEIGHTS)
-            w_ref = np.einsum("nkj,k->nj", w.reshape(-1, 3, 3), _GL_WEIGHTS)
+            f_ref = np.einsum("nkj,k->nj", f.reshape(-1, 3, 3), GL_WEIGHTS)
+            w_ref = np.einsum("nkj,k->nj", w.reshape(-1, 3, 3), GL_WEIGHTS)
         else:
             f_ref, w_ref = model.motion(tilt, index, tilt_rate, index_rate)
         time = recording.time[rows]

@@ -26,15 +26,15 @@ import numpy as np
 from . import __version__
 from .chain import Rotation, product
 from .errors import FixtureError, Location
-from .imu_model import DEG_PER_HOUR, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
+from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
 from .model import _chain
 from .plan import Plan
 from .recording import Recording, atomic_write_all, write_recording
 from .reference import ReferenceModel
+from .segments import GL_NODES, GL_WEIGHTS
 from .units import ARCMIN, ARCSEC, DEG
 from .yamlio import Node, numeric_angle, quantity, quantity_matrix, quantity_vector, read_document
 
-G0 = 9.80665  # standard gravity, m/s^2: the 'g' of micro-g and deg/h/g
 ACCELERATION = {"ug": MICRO_G, "micro-g": MICRO_G, "mg": 1e3 * MICRO_G, "g": G0, "m/s^2": 1.0}
 DIMENSIONLESS = {"ppm": PPM, "%": 1e-2, "arcsec": ARCSEC, "arcmin": ARCMIN, "urad": 1e-6, "mrad": 1e-3}
 QUADRATIC = {"ug/g^2": MICRO_G / G0**2, "s^2/m": 1.0}
@@ -45,9 +45,6 @@ ARW = {"deg/sqrt(h)": DEG / 60.0, "deg/h/sqrt(Hz)": DEG_PER_HOUR, "rad/sqrt(s)":
 TIME = {"s": 1.0, "min": 60.0, "h": 3600.0}
 VELOCITY = {"m/s": 1.0, "mm/s": 1e-3, "um/s": 1e-6}
 
-#: Gauss-Legendre nodes on [0, 1] and weights (summing to 1) for the increments' sub-sample integral.
-_GL_NODES = 0.5 + 0.5 * np.array([-math.sqrt(3 / 5), 0.0, math.sqrt(3 / 5)])
-_GL_WEIGHTS = np.array([5 / 18, 8 / 18, 5 / 18])
 #: Tests longer than this many samples in total get a progress bar (on a terminal).
 PROGRESS_SAMPLES = 500_000
 
@@ -269,7 +266,7 @@ def _ideal_outputs(model: ReferenceModel, imu: ImuModel, plan: Plan, test, times
     """Noise-free sensor outputs as rates: instantaneous at `times`, or the mean over [t - dt, t]."""
     tilt_rate, index_rate = plan.table_rates(test)
     if increments and test.type == "rate":
-        nodes = (times[:, None] - dt + _GL_NODES[None, :] * dt).ravel()
+        nodes = (times[:, None] - dt + GL_NODES[None, :] * dt).ravel()
     else:  # a static test's outputs are constant: its interval mean is the value at any point
         nodes = times
     tilt, index = plan.table_angles(test, nodes)
@@ -277,8 +274,8 @@ def _ideal_outputs(model: ReferenceModel, imu: ImuModel, plan: Plan, test, times
     acc = imu.accelerometer.forward(f)
     gyr = imu.gyroscope.forward(w, f)
     if increments and test.type == "rate":
-        acc = np.einsum("nkj,k->nj", acc.reshape(-1, 3, 3), _GL_WEIGHTS)
-        gyr = np.einsum("nkj,k->nj", gyr.reshape(-1, 3, 3), _GL_WEIGHTS)
+        acc = np.einsum("nkj,k->nj", acc.reshape(-1, 3, 3), GL_WEIGHTS)
+        gyr = np.einsum("nkj,k->nj", gyr.reshape(-1, 3, 3), GL_WEIGHTS)
     return acc, gyr
 
 

@@ -20,17 +20,13 @@ import math
 import os
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import FixtureError, Location
 from ..model import file_hash
 from ..plan import DEFAULT_MOUNTING, Plan, load_plan
+from ..segments import GL_NODES, GL_WEIGHTS
 from .backends.python import CHUNK, PythonBackend
 
 FOLDER = "calibrator"
-#: 3-point Gauss-Legendre on [0, 1], exactly as fixturegen/segments.py computes it.
-_GL_NODES = 0.5 + 0.5 * np.array([-math.sqrt(3 / 5), 0.0, math.sqrt(3 / 5)])
-_GL_WEIGHTS = np.array([5 / 18, 8 / 18, 5 / 18])
 _AXIS_CODES = {None: 0, "tilt": 1, "index": 2}
 
 
@@ -122,7 +118,7 @@ def plan_context(plan: Plan, context: dict) -> dict:
         "gravity": literal(float(nominal[symbols[4]])),
         "measured_deviations": [literal(measured[d]) for d in context["deviations"]],
         "n_deviations": len(context["deviations"]), "deviation_storage": max(1, len(context["deviations"])),
-        "gl_back": [literal(1.0 - x) for x in _GL_NODES], "gl_weights": [literal(w) for w in _GL_WEIGHTS],
+        "gl_back": [literal(1.0 - x) for x in GL_NODES], "gl_weights": [literal(w) for w in GL_WEIGHTS],
         "embedded": embedded, "chunk": CHUNK,
     }
 
