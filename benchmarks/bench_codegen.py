@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fixturegen.codegen import render_station  # noqa: E402
-from fixturegen.derive import OMEGA, derive_station  # noqa: E402
+from fixturegen.derive import derive_station  # noqa: E402
 from fixturegen.model import load_station  # noqa: E402
 from fixturegen.symbols import AZIMUTH, G, INDEX, LAT, TILT  # noqa: E402
 

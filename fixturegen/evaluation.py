@@ -22,7 +22,7 @@ from .plan import Plan, TestSpec
 from .reference import ReferenceModel
 from .segments import reference_models, segments
 from .simulate import Truth, simulate, true_reference_models
-from .units import ARCMIN, DEG
+from .units import ARCMIN
 from .vibration import VibrationRecord, corrected_increments, imu_increments
 
 #: The calibration model of the evaluation: full 9-term K for both triads, gyro g-sensitivity G (the

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .evaluation import (EVALUATION_MODEL, analytic_values, calibrate_both, correction_rotation,
+from .evaluation import (analytic_values, calibrate_both, correction_rotation,
                          navigate_with_coefficients, schuler_tilt_position, self_aligned_states, shortened_plan,
                          table2_alignments)
 from .imu_model import DEG_PER_HOUR, MICRO_G, PPM

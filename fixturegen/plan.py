@@ -16,7 +16,6 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
 from .chain import Rotation, product
 from .derive import StationDerivation, derive_station

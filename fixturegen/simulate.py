@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .chain import Rotation, product
+from .chain import product
 from .errors import FixtureError, Location
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
 from .model import _chain

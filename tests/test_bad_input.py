@@ -4,8 +4,6 @@ nothing written. One test per case of issue 2."""
 import textwrap
 from pathlib import Path
 
-import pytest
-
 from conftest import FIXTURES
 
 FLAT = (FIXTURES / "fixtures" / "flat.yaml").read_text()

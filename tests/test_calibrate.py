@@ -5,9 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import (TRIADS, CalibrationError, CalibrationModel, NoiseDensities, accumulate, calibrate,
+from fixturegen.calibrate import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
                                   parameter_vector, regressors, solve, stacked_lstsq)
-from fixturegen.imu_model import MICRO_G
 
 from .synthetic import (INDUSTRIAL_NOISE, PlannedTest, StatisticsSimulator, plan_for, simulate_segments,
                         station_functions, typical_truth)

@@ -11,7 +11,7 @@ from fixturegen.chain import Rotation, product, simplify_chain
 from fixturegen.derive import derive
 from fixturegen.earth import OMEGA_IE, normal_gravity
 from fixturegen.model import load
-from fixturegen.symbols import AZIMUTH, G, INDEX, LAT, TILT
+from fixturegen.symbols import INDEX, TILT
 
 DEG = np.pi / 180
 

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import TRIADS, CalibrationModel, parameter_vector, regressors, theta_of
+from fixturegen.calibrate import CalibrationModel, parameter_vector
 from fixturegen.cli import main
 from fixturegen.identifiability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
                                         estimate_jointly_from_bins, rotation_vector, skew)

@@ -7,7 +7,7 @@ import pytest
 
 from fixturegen.errors import FixtureError
 from fixturegen.plan import load_plan
-from fixturegen.recording import Recording, atomic_write_all, read_recording, write_recording
+from fixturegen.recording import atomic_write_all, read_recording, write_recording
 
 HEADER = "time_s,test_id,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z"
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import FIXTURES, ROOT
-from fixturegen.units import ARCSEC, DEG
+from fixturegen.units import DEG
 
 
 def test_every_shipped_file_verifies(run_cli):
