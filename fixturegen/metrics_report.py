@@ -4,13 +4,12 @@ the paper's Fig. 6 (trace, infinity-norm and rotation angle against each deviati
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import sympy as sp
 
+from .atomic import atomic_write
 from .derive import OMEGA
 from .errors import FixtureError, Location
 from .expr import parse_angle
@@ -66,16 +65,10 @@ def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.legend()
     fig.suptitle(title)
-    # Write next to the target and rename, so an interrupted run leaves no half-written PNG.
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent if str(path.parent) else ".")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
+    try:  # an interrupted run leaves no half-written PNG
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def metrics_command(document, derivation, args) -> int:

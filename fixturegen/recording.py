@@ -22,14 +22,13 @@ encoder values are excluded, counted and reported (`Recording.exclusions`), neve
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
+from .atomic import atomic_write, atomic_write_all  # noqa: F401  (atomic_write_all: re-exported)
 from .errors import FixtureError, Location
 
 AXES = ("x", "y", "z")
@@ -459,34 +458,6 @@ def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] 
 
 
 # --- writing -------------------------------------------------------------------------------------
-
-def atomic_write(path: str | Path, write) -> None:
-    """Call `write(temporary_path)`, then rename onto `path`: readers never see a half-written file."""
-    atomic_write_all({Path(path): write})
-
-
-def atomic_write_all(writers: Mapping[Path, object]) -> None:
-    """Write several files as one: each `write(temporary_path)` runs first, and only when all have
-    succeeded are the temporaries renamed onto their paths. On any error no file is touched."""
-    temporaries: dict[Path, Path] = {}
-    try:
-        for path, write in writers.items():
-            path = Path(path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-            os.close(handle)
-            temporaries[path] = Path(temporary)
-            write(Path(temporary))
-        umask = os.umask(0)
-        os.umask(umask)
-        for path, temporary in temporaries.items():
-            os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; give the file a normal mode
-            os.replace(temporary, path)
-    except BaseException:
-        for temporary in temporaries.values():
-            temporary.unlink(missing_ok=True)
-        raise
-
 
 def _csv_text(columns: dict[str, np.ndarray]) -> str:
     names = list(columns)

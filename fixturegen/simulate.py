@@ -29,7 +29,8 @@ from .errors import FixtureError, Location
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
 from .model import _chain
 from .plan import Plan
-from .recording import Recording, atomic_write_all, write_recording
+from .atomic import atomic_write_all
+from .recording import Recording, write_recording
 from .reference import ReferenceModel
 from .segments import GL_NODES, GL_WEIGHTS
 from .units import ARCMIN, ARCSEC, DEG
