@@ -20,8 +20,8 @@ import numpy as np
 from .chain import Rotation, product
 from .derive import StationDerivation, derive_station
 from .errors import FixtureError, Location
-from .model import Fixture, Station, _chain, _load
-from .yamlio import Node, numeric_angle, quantity, read_document, reference_path
+from .model import Fixture, Station, _chain, _reference
+from .yamlio import Node, numeric_angle, quantity, read_document
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0}
 FREQUENCY_UNITS = {"Hz": 1.0, "kHz": 1e3}
@@ -176,13 +176,7 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
                                f"duplicate mounting name {name!r}" + (f" (first at line {first.line})" if first else
                                                                       f" ({DEFAULT_MOUNTING!r} is reserved)"),
                                "give every mounting its own name")
-        fixture = station.fixture
-        if "fixture" in item.data:
-            location = item.value_location("fixture")
-            fixture = _load(reference_path(item, "fixture"), location, ())
-            if fixture.kind != "fixture":
-                raise FixtureError(location, f"{item.data['fixture']!r} is a {fixture.kind} file",
-                                   "refer to a fixture file")
+        fixture = _reference(item, "fixture", "fixture", ()) if "fixture" in item.data else station.fixture
         deviations = {d.name: float(d.value) for d in fixture.deviations}
         declared = ()
         if "deviations" in item.data:
@@ -222,9 +216,8 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
                            f"defined mountings: {', '.join(mountings)}")
     description = str(item.get("description", ""))
     if test_type == "static":
-        for key in ("duration",):
-            if key not in item.data:
-                raise FixtureError(item.here(), f"static test {test_id}: missing key {key!r}", "e.g. 'duration: 60 s'")
+        if "duration" not in item.data:
+            raise FixtureError(item.here(), f"static test {test_id}: missing key 'duration'", "e.g. 'duration: 60 s'")
         duration = _positive(item, "duration", quantity(item, "duration", TIME_UNITS, "duration", "60 s"),
                              "duration", "60 s")
         test = TestSpec(test_id, "static", angle("tilt"), angle("index"), duration, mounting=mounting,
@@ -274,10 +267,7 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
 def load_plan(path: str | Path) -> Plan:
     """Load and check a plan file. Raises FixtureError (file:line:col) on bad input."""
     root = read_document(path, "plan")
-    location = root.value_location("station")
-    station = _load(reference_path(root, "station"), location, ())
-    if station.kind != "station":
-        raise FixtureError(location, f"{root.data['station']!r} is a {station.kind} file", "refer to a station file")
+    station = _reference(root, "station", "station", ())
     sample_rate = _positive(root, "sample_rate", quantity(root, "sample_rate", FREQUENCY_UNITS, "sample rate",
                                                           "200 Hz"), "sample rate", "200 Hz")
     mountings = _mountings(root, station)

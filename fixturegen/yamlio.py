@@ -72,10 +72,5 @@ def quantity_matrix(node: Node, key: str, units: Mapping[str, float], what: str,
     return [[quantity(rows.child(r), c, units, f"{what}[{r}][{c}]", example) for c in range(3)] for r in range(3)]
 
 
-def reference_path(node: Node, key: str) -> Path:
-    """A path written in a file, relative to that file."""
-    return (Path(node.path).parent / str(node.data[key])).resolve()
-
-
 __all__ = ["Node", "CommentedMap", "read_document", "quantity", "quantity_vector", "quantity_matrix",
-           "numeric_angle", "validate", "display_path", "reference_path"]
+           "numeric_angle", "validate", "display_path"]

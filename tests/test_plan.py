@@ -313,6 +313,12 @@ def test_mounting_with_an_unknown_deviation(tmp_path):
     _check(error, 7, 18, "fixture 'special45' has no deviation 'alpha'", "its deviations: alpha2, alpha3")
 
 
+def test_mounting_fixture_that_is_a_station(tmp_path):
+    error = _error(tmp_path, HEAD + f"mountings:\n  - name: other\n    fixture: {STATIONS / 'flat.yaml'}\n"
+                   "tests:\n  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s}\n")
+    _check(error, 7, 14, f"'{STATIONS / 'flat.yaml'}' is a station file", "refer to a fixture file")
+
+
 def test_mounting_named_default(tmp_path):
     error = _error(tmp_path, HEAD + "mountings:\n  - name: default\n"
                    "tests:\n  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s}\n")
