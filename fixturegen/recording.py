@@ -36,7 +36,9 @@ RATE_COLUMNS = {"acc": [f"acc_{a}" for a in AXES], "gyr": [f"gyr_{a}" for a in A
 INCREMENT_COLUMNS = {"acc": [f"dv_{a}" for a in AXES], "gyr": [f"dth_{a}" for a in AXES]}
 ENCODER_COLUMNS = ["tilt_rad", "index_rad"]
 BASE_COLUMNS = ["time_s", "test_id"]
-ALL_COLUMNS = BASE_COLUMNS + sum(RATE_COLUMNS.values(), []) + sum(INCREMENT_COLUMNS.values(), []) + ENCODER_COLUMNS
+RATE_NAMES = RATE_COLUMNS["acc"] + RATE_COLUMNS["gyr"]
+INCREMENT_NAMES = INCREMENT_COLUMNS["acc"] + INCREMENT_COLUMNS["gyr"]
+ALL_COLUMNS = BASE_COLUMNS + RATE_NAMES + INCREMENT_NAMES + ENCODER_COLUMNS
 
 #: The sample rate may differ from the plan's by this fraction (imucal #25: a wrong rate corrupts
 #: the scale factor silently).
@@ -167,6 +169,10 @@ class _Table:
         offset = sum(len(f) + 1 for f in fields[:k])
         return Location(self.path, line, offset + 1, column)
 
+    def header_row(self) -> Location:
+        """The header line of a CSV (line 1, column 1); the file alone for an NPZ."""
+        return Location(self.path, 1, 1) if self.is_csv else Location(self.path)
+
     def header_location(self, column: str) -> Location:
         if not self.is_csv:
             return Location(self.path, 0, 0, column)
@@ -221,13 +227,13 @@ def _locate_problem(table: _Table, width: int) -> None:
         row = int(bad_lines[0])
         raise FixtureError(table.location(row), f"row has {per_line[row]} fields, the header has {width}",
                            f"give every row the header's columns: {', '.join(table.names)}")
-    _locate_bad_field(table, 0)
+    _locate_bad_field(table)
 
 
-def _locate_bad_field(table: _Table, from_row: int) -> None:
+def _locate_bad_field(table: _Table) -> None:
     """The fast parser stopped early: find the first field Python cannot read as a number, and say where."""
     lines = table.raw.split(b"\n")
-    for row in range(max(0, from_row - 1), len(lines)):
+    for row in range(len(lines)):
         for k, text in enumerate(lines[row].split(b",")):
             stripped = text.strip()
             try:
@@ -272,26 +278,26 @@ def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
         seen.add(name)
     for name in BASE_COLUMNS:
         if name not in seen:
-            raise FixtureError(Location(table.path, 1 if table.is_csv else 0, 1 if table.is_csv else 0),
+            raise FixtureError(table.header_row(),
                                f"missing column {name!r}", f"give {', '.join(BASE_COLUMNS)} and the sensor columns")
-    has_rates = any(n in seen for n in sum(RATE_COLUMNS.values(), []))
-    has_increments = any(n in seen for n in sum(INCREMENT_COLUMNS.values(), []))
+    has_rates = any(n in seen for n in RATE_NAMES)
+    has_increments = any(n in seen for n in INCREMENT_NAMES)
     if has_rates and has_increments:
-        name = next(n for n in names if n in sum(INCREMENT_COLUMNS.values(), []))
+        name = next(n for n in names if n in INCREMENT_NAMES)
         raise FixtureError(table.header_location(name), "the file has both rate and increment columns",
                            "give acc_*/gyr_* (rates) or dv_*/dth_* (increments), not both")
     if not has_rates and not has_increments:
-        raise FixtureError(Location(table.path, 1 if table.is_csv else 0, 1 if table.is_csv else 0),
-                           "no sensor columns", "give acc_x, acc_y, acc_z, gyr_x, gyr_y, gyr_z (or dv_*, dth_*)")
+        raise FixtureError(table.header_row(), "no sensor columns",
+                           "give acc_x, acc_y, acc_z, gyr_x, gyr_y, gyr_z (or dv_*, dth_*)")
     columns = INCREMENT_COLUMNS if has_increments else RATE_COLUMNS
-    for name in sum(columns.values(), []):
+    needed = INCREMENT_NAMES if has_increments else RATE_NAMES
+    for name in needed:
         if name not in seen:
-            raise FixtureError(Location(table.path, 1 if table.is_csv else 0, 1 if table.is_csv else 0),
-                               f"missing column {name!r}", f"give all of {', '.join(sum(columns.values(), []))}")
+            raise FixtureError(table.header_row(), f"missing column {name!r}", f"give all of {', '.join(needed)}")
     encoders = [n in seen for n in ENCODER_COLUMNS]
     if any(encoders) and not all(encoders):
         missing = ENCODER_COLUMNS[encoders.index(False)]
-        raise FixtureError(Location(table.path, 1 if table.is_csv else 0, 1 if table.is_csv else 0),
+        raise FixtureError(table.header_row(),
                            f"missing column {missing!r}", "give both encoder angles tilt_rad and index_rad, or neither")
     return columns, has_increments, all(encoders)
 
