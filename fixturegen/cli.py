@@ -17,6 +17,7 @@ import sympy as sp
 
 from . import __version__
 from .errors import FixtureError, Location
+from .symbols import G
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -86,7 +87,7 @@ def cmd_eval(args) -> int:
         out["C_N_X"] = _floats(derivation.C_N_X.subs(values))
         out["f_B"] = [float(v) for v in derivation.f_B.subs(values).evalf(20)]
         out["w_B"] = [float(v) for v in derivation.w_B.subs(values).evalf(20)]
-        out["g"] = float(values[sp.Symbol("g", positive=True)])
+        out["g"] = float(values[G])
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -124,8 +125,6 @@ def cmd_simulate(args) -> int:
     paths = run(load_plan(args.plan), load_truth(args.truth), args.seed, args.out, csv=args.csv)
     print(f"simulated in {time.perf_counter() - started:.2f} s: " + ", ".join(map(str, paths)))
     return EXIT_OK
-
-
 
 
 def cmd_calibrate(args) -> int:
@@ -188,7 +187,6 @@ def _noise_of(result):
 
 def cmd_generate(args) -> int:
     from .codegen import generate, resolve_stations
-
     from .codegen.calibrator import find_plans, unsupported
     from .plan import load_plan
 

@@ -90,7 +90,8 @@ def engineering(triad: str, name: str) -> tuple[float, str]:
     raise ValueError(name)
 
 
-def coefficient_table(result: CalibrationResult, truth: dict[str, np.ndarray] | None = None) -> str:
+def coefficient_table(result: CalibrationResult) -> str:
+    """The coefficients as a Markdown table in engineering units (report.md)."""
     header = "| triad | coefficient | estimate | 1-sigma | unit |"
     lines = [header, "|---|---|---:|---:|---|"]
     for triad in TRIADS:

@@ -28,7 +28,7 @@ from .chain import product
 from .errors import FixtureError, Location
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
 from .model import _chain
-from .plan import Plan
+from .plan import DEFAULT_MOUNTING, Plan
 from .atomic import atomic_write_all
 from .recording import Recording, write_recording
 from .reference import ReferenceModel
@@ -311,7 +311,7 @@ def simulate(plan: Plan, truth: Truth, seed: int, transition_s: float = 10.0, pr
                                                     noise.correlation_time, states[k])
             n = plan.n_samples(test)
             relative = (np.arange(n) + (1 if increments else 0)) * dt
-            ideal = _ideal_outputs(models[test.mounting or "default"], truth.imu, plan, test, relative, increments, dt)
+            ideal = _ideal_outputs(models[test.mounting or DEFAULT_MOUNTING], truth.imu, plan, test, relative, increments, dt)
             for k, noise in enumerate(noises):
                 bias, states[k] = gauss_markov(rng, n, dt, noise.instability_sigma, noise.correlation_time, states[k])
                 rate = ideal[k] + bias
@@ -355,9 +355,9 @@ def truth_record(plan: Plan, truth: Truth, seed: int, transition_s: float = 10.0
         "imu": truth.imu.to_dict(),
         "noise": {"accelerometer": truth.accelerometer_noise.to_dict(),
                   "gyroscope": truth.gyroscope_noise.to_dict()},
-        "azimuth_rad": models["default"].azimuth,
-        "latitude_rad": models["default"].latitude,
-        "gravity_m_s2": models["default"].gravity,
+        "azimuth_rad": models[DEFAULT_MOUNTING].azimuth,
+        "latitude_rad": models[DEFAULT_MOUNTING].latitude,
+        "gravity_m_s2": models[DEFAULT_MOUNTING].gravity,
         "mountings": {name: {"deviations_rad": model.deviations,
                              "rotation": None if model.mounting_rotation is None else model.mounting_rotation.tolist()}
                       for name, model in models.items()},

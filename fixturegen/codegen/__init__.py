@@ -269,12 +269,11 @@ def check_station(sd: StationDerivation, out_dir: Path, points: int = 100, plans
 def check(stations: list[Path], out_dir: Path, points: int = 100,
           plans_root: str | Path | None = "fixtures") -> tuple[bool, list[str]]:
     """Check every station (and the calibrators of its plans below `plans_root`)."""
-    lines, ok, names = [], True, set()
+    lines, ok = [], True
     for path in stations:
         station = load_station(path)
         plans = plans_of(station, plans_root) if plans_root is not None else []
         result = check_station(derive_station(station), out_dir, points, plans)
-        names.add(result.station)
         ok &= result.ok
         lines.append(result.text())
     return ok, lines
