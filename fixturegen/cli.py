@@ -292,7 +292,8 @@ def _parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=text)
         p.add_argument("stations", nargs="*", metavar="STATION", help="station files or names (default: all)")
         p.add_argument("--out", type=Path, default=Path("generated"), help="output folder (default generated/)")
-        p.add_argument("--fixtures", type=Path, default=Path("fixtures"), help="where to find stations and plans (default fixtures/)")
+        p.add_argument("--fixtures", type=Path, default=Path("fixtures"),
+                       help="where to find stations and plans (default fixtures/)")
         if name == "check":
             p.add_argument("--points", type=int, default=100, help="random points of the numeric checks")
         p.set_defaults(func=cmd_generate if name == "generate" else cmd_check)
