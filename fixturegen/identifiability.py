@@ -756,6 +756,14 @@ class JointResult:
     degrees_of_freedom: int
     #: (q,) which station parameters had their measurement as a prior; None: all
     prior_used: np.ndarray | None = None
+    #: triad -> factor on that triad's white-noise sigmas in the covariance (the Birge ratio of its test-mean
+    #: residuals where they scatter beyond white noise at 99 %, else 1); see _scatter_scales.
+    sigma_scale: dict[str, float] = field(default_factory=lambda: {t: 1.0 for t in TRIADS})
+    #: triad -> (chi^2 of its normalised test-mean residuals, expected value under white noise)
+    scatter: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: the sigmas of white noise alone (before sigma_scale)
+    white_parameter_sigma: np.ndarray | None = None
+    white_coefficient_sigma: dict[str, np.ndarray] | None = None
 
     def text(self) -> str:
         lines = ["| parameter | measured (prior) | estimate | posterior sigma | prior sigma | shift / prior sigma |",
@@ -767,6 +775,18 @@ class JointResult:
                          f"{s / ARCSEC:.3g} arcsec | {s0 / ARCSEC:.3g} arcsec | {(p - p0) / s0:+.2f} |")
         lines.append(f"\nGauss-Newton iterations: {self.iterations}; whitened data cost {self.data_cost:.1f} "
                      f"for {self.degrees_of_freedom} degrees of freedom.")
+        if self.scatter:
+            parts = []
+            for triad in TRIADS:
+                chi2, dof = self.scatter[triad]
+                parts.append(f"{triad} chi^2 {chi2:.1f} for {dof:.1f} degrees of freedom, sigma scale "
+                             f"{self.sigma_scale[triad]:.3g}")
+            scaled = [t for t in TRIADS if self.sigma_scale[t] != 1.0]
+            lines.append("\nTest-mean residuals against white noise (chi-square at 99 %): " + "; ".join(parts) + ". "
+                         + ("The posterior sigmas include the scatter of the " + " and ".join(scaled) + " test means "
+                            "beyond white noise (bias instability, unmodelled errors): that triad's data count with "
+                            "their white-noise sigmas times the scale." if scaled else
+                            "The test means scatter as white noise predicts; the sigmas are the white-noise ones."))
         for name, p0, p, s, s0, u in zip(self.parameter_names, self.prior, self.parameters, self.parameter_sigma,
                                          self.prior_sigma, used):
             shift = (p - p0) / s0
@@ -853,6 +873,20 @@ class _JointProblem:
         residual = ca.vertcat(*pieces)
         self.evaluate = ca.Function("residual", [x, acc_mean, gyr_mean, prior], [residual, ca.jacobian(residual, x)])
         self.data_rows = 6 * self.n_bins
+        # Per triad, the (tests, 3 n_bins) map from its whitened bin residuals (rows 3 b + axis, b in `order`)
+        # to each test's normalised mean residual per sensor axis: sum_b sqrt(d_b) u_b / sqrt(T), T = sum_b d_b.
+        # Its rows are orthonormal (disjoint bins, sum_b d_b / T = 1).
+        duration = bins.duration[self.order]
+        keys = list(zip(bins.mounting[self.order], bins.test_id[self.order]))
+        tests = list(dict.fromkeys(keys))
+        test_of = np.array([tests.index(k) for k in keys])
+        total = np.bincount(test_of, weights=duration, minlength=len(tests))
+        weight = np.sqrt(duration / total[test_of])
+        aggregate = np.zeros((3 * len(tests), 3 * self.n_bins))
+        for axis in range(3):
+            aggregate[3 * test_of + axis, 3 * np.arange(self.n_bins) + axis] = weight
+        self.test_means = aggregate
+        self.n_tests = len(tests)
 
     def __call__(self, x, acc_mean, gyr_mean, prior):
         r, jac = self.evaluate(x, acc_mean[self.order].T, gyr_mean[self.order].T, prior)
@@ -898,19 +932,71 @@ def estimate_jointly_from_bins(bins: Bins, functions: StationFunctions | PlanFun
         if np.all(np.abs(step) <= 1e-6 * np.sqrt(np.maximum(np.diag(information), 1e-300))):
             break
     r, jac = problem(x_value, bins.acc_mean, bins.gyr_mean, prior)
-    covariance = np.linalg.pinv(jac.T @ jac)
-    sigma = np.sqrt(np.diag(covariance))
+    white = np.linalg.pinv(jac.T @ jac)
+    scales, scatter = _scatter_scales(problem, r, jac, white)
+    covariance = _scaled_covariance(problem, jac, white, scales)
+    sigma, white_sigma = np.sqrt(np.diag(covariance)), np.sqrt(np.diag(white))
     data_rows = problem.data_rows
-    out_coefficients, coefficient_sigma, offset = {}, {}, 0
+    out_coefficients, coefficient_sigma, white_coefficient_sigma, offset = {}, {}, {}, 0
     for triad in TRIADS:
         size = len(model.parameter_names(triad))
         out_coefficients[triad] = x_value[offset:offset + size]
         coefficient_sigma[triad] = sigma[offset:offset + size]
+        white_coefficient_sigma[triad] = white_sigma[offset:offset + size]
         offset += size
     result = JointResult(functions.parameter_names, x_value[len(labels):], sigma[len(labels):],
                          functions.measured.copy(), functions.prior_sigma.copy(), out_coefficients, coefficient_sigma,
-                         iterations, float(r @ r), float(r[:data_rows] @ r[:data_rows]), data_rows - len(labels), mask)
+                         iterations, float(r @ r), float(r[:data_rows] @ r[:data_rows]), data_rows - len(labels), mask,
+                         scales, scatter, white_sigma[len(labels):], white_coefficient_sigma)
     return result
+
+
+def _scatter_scales(problem: _JointProblem, r: np.ndarray, jac: np.ndarray, covariance: np.ndarray):
+    """Per triad, the Birge ratio of its test-mean residuals after the joint fit where they scatter beyond white
+    noise (as calibrate._scatter_scale does per sensor axis for the linear estimator), else 1.
+
+    The statistic is the sum over tests and sensor axes of the triad of the squared test-mean residual over its
+    white-noise sigma, N / sqrt(T). Test means, not bin means: bias instability (correlation times of minutes)
+    moves every bin of a test together, and in bins of a few seconds it drowns in the white noise of each bin.
+    Its expectation under white noise is its number of rows minus the trace of the fit's hat matrix seen through
+    the test means, `3 tests - tr(M J Cov J^T M^T)`: exact for shared station parameters and priors (a parameter
+    fixed by its prior takes no degree of freedom), where a count of parameters per triad is not. Above the 99 %
+    point of chi-square with that many degrees of freedom, the scale is sqrt(chi^2 / dof).
+
+    Per triad, not overall: the two triads' instabilities relative to their white noise differ widely (the
+    primer's typical INS, 60 s tests: ~15 micro-g against 6.6 micro-g for the accelerometers, 0.2 deg/h against
+    0.39 deg/h for the gyros), so one overall ratio would overstate one triad's sigmas and understate the other's.
+    Not per sensor axis: the station parameters are shared by all axes, which leaves no per-axis count of
+    degrees of freedom, and one triad's axes usually share an instability specification."""
+    from .calibrate import _chi_square_quantile
+
+    scales, scatter = {}, {}
+    size = 3 * problem.n_bins
+    for t, triad in enumerate(TRIADS):
+        rows = slice(t * size, (t + 1) * size)
+        means = problem.test_means @ r[rows]
+        projected = problem.test_means @ jac[rows]
+        dof = float(3 * problem.n_tests - np.einsum("ij,jk,ik->", projected, covariance, projected))
+        chi2 = float(means @ means)
+        scatter[triad] = (chi2, dof)
+        scales[triad] = float(np.sqrt(chi2 / dof)) if dof >= 3 and chi2 > _chi_square_quantile(dof) else 1.0
+    return scales, scatter
+
+
+def _scaled_covariance(problem: _JointProblem, jac: np.ndarray, covariance: np.ndarray,
+                       scales: dict[str, float]) -> np.ndarray:
+    """The covariance of the joint estimate when each triad's data have s_t times their white-noise sigma and the
+    priors their own: the sandwich `C (sum_t s_t^2 J_t^T J_t + J_p^T J_p) C`, C the white-noise covariance (the
+    estimate keeps its white-noise weights). Without priors and one scale s for both triads it is s^2 C; a prior
+    is a measurement whose sigma the data's scatter does not change."""
+    if all(s == 1.0 for s in scales.values()):
+        return covariance
+    size = 3 * problem.n_bins
+    weight = np.ones(jac.shape[0])
+    for t, triad in enumerate(TRIADS):
+        weight[t * size:(t + 1) * size] = scales[triad] ** 2
+    middle = jac.T @ (jac * weight[:, None])
+    return covariance @ middle @ covariance
 
 
 def rotation_vector(C: np.ndarray) -> np.ndarray:

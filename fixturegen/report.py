@@ -71,7 +71,8 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
                              "prior_used": (None if getattr(joint, "prior_used", None) is None
                                             else [bool(u) for u in joint.prior_used]),
                              "coefficients": {t: joint.coefficients[t].tolist() for t in TRIADS},
-                             "coefficient_sigma": {t: joint.coefficient_sigma[t].tolist() for t in TRIADS}}
+                             "coefficient_sigma": {t: joint.coefficient_sigma[t].tolist() for t in TRIADS},
+                             "sigma_scale": dict(getattr(joint, "sigma_scale", {}))}
     return document
 
 

@@ -16,7 +16,8 @@ from fixturegen.cli import main
 from fixturegen.identifiability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
                                         estimate_jointly_from_bins, rotation_vector, skew)
 from fixturegen.plan import load_plan
-from fixturegen.simulate import load_truth
+from fixturegen.calibrate import NoiseDensities
+from fixturegen.simulate import gauss_markov, load_truth
 from fixturegen.units import ARCSEC, DEG
 
 from .synthetic import INDUSTRIAL_NOISE, typical_truth
@@ -24,6 +25,7 @@ from .synthetic import INDUSTRIAL_NOISE, typical_truth
 FULL = CalibrationModel(accelerometer_K2=True, gyroscope_G=True)
 PLAN = "fixtures/plans/two_mountings_special45.yaml"
 TRUTH = "fixtures/truth/two_mountings_special45.yaml"
+UNSTABLE_TRUTH = "tests/data/two_mountings_bias_instability.yaml"  # TRUTH with paper_special45's instability
 
 
 @pytest.fixture(scope="module")
@@ -191,6 +193,75 @@ def test_joint_estimation_is_unbiased_with_the_predicted_spread(functions):
     assert np.all(np.abs(spread / sigma - 1) < 0.3), spread / sigma
 
 
+def bin_instability(plan, bins, sensor, rng, step=0.25, transition=10.0):
+    """Bin means (B, 3) of the truth's Gauss-Markov bias instability on the plan's timeline (tests in order,
+    `transition` s between them, as fixturegen.simulate runs it), sampled every `step` s: each bin averages the
+    process over its own span of its test."""
+    out = np.zeros((bins.test_id.size, 3))
+    state = rng.standard_normal(3) * sensor.instability_sigma
+    for number, test in enumerate(plan.tests):
+        if number:
+            _, state = gauss_markov(rng, 1, transition, sensor.instability_sigma, sensor.correlation_time, state)
+        rows = np.flatnonzero(bins.test_id == test.id)
+        edges = np.concatenate([[0.0], np.cumsum(bins.duration[rows])])
+        n = int(np.ceil(edges[-1] / step))
+        values, state = gauss_markov(rng, n, step, sensor.instability_sigma, sensor.correlation_time, state)
+        time = (np.arange(n) + 0.5) * step
+        for row, start, stop in zip(rows, edges[:-1], edges[1:]):
+            inside = (time >= start) & (time < stop)
+            out[row] = values[inside].mean(0) if inside.any() else values[min(int(start / step), n - 1)]
+    return out
+
+
+def test_joint_sigmas_include_the_scatter_of_bias_instability(functions):
+    """The joint estimate's sigmas with bias instability (paper_special45's: 15 micro-g / 300 s, 0.2 deg/h / 600 s):
+    bin means drawn with their white noise plus the Gauss-Markov process averaged over each bin, 12 seeds,
+    deviations from the data alone. The white-noise sigmas are overconfident (normalised errors RMS ~2); scaled by
+    the per-triad Birge ratio of the test-mean residuals they are honest (RMS ~1). With white noise alone the
+    scale stays 1 in most seeds and the sigmas stay honest."""
+    plan = load_plan(PLAN)
+    truth = load_truth(UNSTABLE_TRUTH)
+    noise = NoiseDensities(truth.accelerometer_noise.white, truth.gyroscope_noise.white)
+    bins = bins_from_plan(plan, np.radians(30.0))
+    true_parameters = functions.parameters(truth.deviations)
+    acc0, gyr0 = clean_bin_means(functions, bins, truth.imu, true_parameters)
+    scale = 1 / np.sqrt(bins.duration)[:, None]
+    problem = _JointProblem(bins, functions, FULL, noise, _prior_mask(functions, ["A"]))
+    seeds = range(12)
+    for unstable in (True, False):
+        scaled, white, scales = [], [], []
+        for seed in seeds:
+            rng = np.random.default_rng(seed)
+            bins.acc_mean = acc0 + rng.standard_normal(acc0.shape) * noise.accelerometer * scale
+            bins.gyr_mean = gyr0 + rng.standard_normal(gyr0.shape) * noise.gyroscope * scale
+            if unstable:
+                bins.acc_mean += bin_instability(plan, bins, truth.accelerometer_noise, rng)
+                bins.gyr_mean += bin_instability(plan, bins, truth.gyroscope_noise, rng)
+            joint = estimate_jointly_from_bins(bins, functions, FULL, noise, use_priors=["A"], problem=problem)
+            error = joint.parameters[:2] - true_parameters[:2]
+            scaled.append(error / joint.parameter_sigma[:2])
+            white.append(error / joint.white_parameter_sigma[:2])
+            scales.append([joint.sigma_scale[t] for t in TRIADS])
+            # The scale is the square root of chi^2 / dof where it applies; dof ~ 3 x 36 tests - the fitted share.
+            for triad in TRIADS:
+                chi2, dof = joint.scatter[triad]
+                assert 80 < dof < 3 * 36
+                assert joint.sigma_scale[triad] in (1.0, pytest.approx(np.sqrt(chi2 / dof)))
+        rms_scaled, rms_white = np.sqrt(np.mean(np.square(scaled))), np.sqrt(np.mean(np.square(white)))
+        scales = np.array(scales)
+        assert 0.7 < rms_scaled < 1.35, (unstable, rms_scaled)
+        if unstable:
+            # Instability 15 micro-g against 6.6 micro-g of white noise in a 60 s mean: every seed scales the
+            # accelerometers (by ~2), and the white-noise sigmas are overconfident by about as much.
+            assert np.all(scales[:, 0] > 1.5), scales
+            assert rms_white > 1.6 and rms_white > 1.5 * rms_scaled, (rms_white, rms_scaled)
+            assert "sigma scale 2." in joint.text() or "sigma scale 1." in joint.text()
+            assert "include the scatter of the accelerometer" in joint.text()
+        else:
+            assert np.mean(np.all(scales == 1.0, axis=1)) >= 0.8, scales
+            np.testing.assert_allclose(rms_white, rms_scaled, rtol=0.05)
+
+
 def test_cli_end_to_end_recovers_the_true_deviations(tmp_path, capsys):
     truth = load_truth(TRUTH)
     true = np.array([truth.deviations["alpha2"], truth.deviations["alpha3"]])
@@ -203,6 +274,10 @@ def test_cli_end_to_end_recovers_the_true_deviations(tmp_path, capsys):
         joint = json.loads((out / "calibration.json").read_text())["joint"]
         assert joint["parameter_names"] == ["alpha2", "alpha3", "A"]
         assert joint["prior_used"] == ([False, False, True] if flags else [True, True, True])
+        # White noise: the accelerometer test means scatter as predicted; seed 3 is one of the 1 % false alarms of
+        # the gyros (chi^2 ~123 for 89 degrees of freedom, just above the 99 % point), a scale of ~1.18.
+        assert joint["sigma_scale"]["accelerometer"] == 1.0, joint["sigma_scale"]
+        assert 1.0 <= joint["sigma_scale"]["gyroscope"] < 1.25, joint["sigma_scale"]
         estimate, sigma = np.array(joint["parameters"][:2]), np.array(joint["sigma"][:2])
         measured = np.array(joint["prior"][:2])
         assert np.all(np.abs(true - measured) > 3 * sigma)  # the measurement is off by far more than the data's sigma
