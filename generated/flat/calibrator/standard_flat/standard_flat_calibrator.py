@@ -25,7 +25,8 @@
 
 The estimator of `fixturegen calibrate` (docs/calibration.md): per test and triad the sufficient
 statistics of z = [1, f, f*f] (accelerometer) or [1, w, f] (gyroscope) and e = measured - reference
-are accumulated -- the 10x10 Gram matrix of [z, e] -- and the normal equations of each sensor axis
+are accumulated -- the 10x10 Gram matrix of [z, e], taken from one 16x16 Gram matrix of the 16 distinct
+columns of both triads, 1, f, f*f, w, acc - f, gyr - w -- and the normal equations of each sensor axis
 are solved by Cholesky after Jacobi scaling, every test weighted by its duration (equal weights per
 second), the noise density estimated per axis from the residuals.
 
@@ -86,6 +87,8 @@ GL_BACK = (0.8872983346207417, 0.5, 0.1127016653792583, )
 GL_WEIGHTS = (0.2777777777777778, 0.4444444444444444, 0.2777777777777778, )
 K_FORMS = ("full", "lower")
 _BLOCK = 4096
+#: Columns of the joint block [1, f, f*f, w, acc - f, gyr - w] (16) that make each triad's [z, e] (10).
+_JOINT_COLUMNS = ((0, 1, 2, 3, 4, 5, 6, 10, 11, 12), (0, 7, 8, 9, 1, 2, 3, 13, 14, 15))
 _CHUNK = 8192  # elements per chunk of the embedded reference functions
 
 
@@ -224,9 +227,14 @@ class Calibrator:
         self.deviations = _vector(deviations, len(DEVIATIONS), "deviations").copy()
         self.increments = bool(increments)
         self.sample_period = float(SAMPLE_PERIOD_S if sample_period is None else sample_period)
-        self.gram = np.zeros((len(TESTS), 2, 10, 10))
+        self.joint_gram = np.zeros((len(TESTS), 16, 16))  # per test: sum over samples of c c^T, c the 16 columns
         self.position = np.zeros(len(TESTS), dtype=np.int64)
         self.count = np.zeros(len(TESTS), dtype=np.int64)
+
+    @property
+    def gram(self):
+        """(tests, 2, 10, 10): per test and triad (accelerometer, gyroscope) the Gram matrix of [z, e]."""
+        return self.joint_gram[:, np.array(_JOINT_COLUMNS)[:, :, None], np.array(_JOINT_COLUMNS)[:, None, :]]
 
     def _references(self, row, tilt, index):
         _, kind, axis, _, _, rate, _ = row
@@ -279,22 +287,22 @@ class Calibrator:
         if m == 0:
             return 0
         f_all, w_all = self._references(row, tilt, index)
-        rows = {triad: np.empty((min(_BLOCK, m), 10)) for triad in TRIADS}
-        for triad in TRIADS:
-            rows[triad][:, 0] = 1.0
+        # The 16 distinct columns of both triads' [z, e] as the rows of one buffer that stays in cache, and one
+        # Gram product per block, as fixturegen's accumulate (~30 ms less per 10^6 samples than two 10-column ones).
+        f_all, w_all, acc, gyr = f_all.T, w_all.T, acc.T, gyr.T
+        buffer = np.empty((16, min(_BLOCK, m)))
+        buffer[0] = 1.0
+        gram = self.joint_gram[k]
         for start in range(0, m, _BLOCK):
             part = slice(start, min(m, start + _BLOCK))
-            size = part.stop - part.start
-            f, w = f_all[part], w_all[part]
-            a, g = rows["accelerometer"][:size], rows["gyroscope"][:size]
-            a[:, 1:4] = f
-            np.multiply(f, f, out=a[:, 4:7])
-            np.subtract(acc[part], f, out=a[:, 7:10])
-            g[:, 1:4] = w
-            g[:, 4:7] = f
-            np.subtract(gyr[part], w, out=g[:, 7:10])
-            self.gram[k, 0] += a.T @ a
-            self.gram[k, 1] += g.T @ g
+            c = buffer[:, :part.stop - part.start]
+            f = f_all[:, part]
+            c[1:4] = f
+            np.multiply(f, f, out=c[4:7])
+            c[7:10] = w_all[:, part]
+            np.subtract(acc[:, part], f, out=c[10:13])
+            np.subtract(gyr[:, part], c[7:10], out=c[13:16])
+            gram += c @ c.T
         self.count[k] += m
         return m
 
@@ -314,14 +322,15 @@ class Calibrator:
             if self.count[k] < 2:
                 raise CalibrationError(f"test {TESTS[k][0]}: {self.count[k]} sample(s); a test needs at least 2")
         weight = self.sample_period  # per sample: 1 / sample rate, the same for every test
+        grams = self.gram
         result = {}
         for t, triad in enumerate(TRIADS):
             theta, sigma, density, sigma_scale = np.zeros((3, 7)), np.zeros((3, 7)), np.zeros(3), np.ones(3)
             for axis in range(3):
                 c = columns(triad, axis, **options)
                 index = np.ix_(c, c)
-                matrix = sum(weight * self.gram[k, t][index] for k in used)
-                rhs = sum(weight * self.gram[k, t][c, 7 + axis] for k in used)
+                matrix = sum(weight * grams[k, t][index] for k in used)
+                rhs = sum(weight * grams[k, t][c, 7 + axis] for k in used)
                 scale = np.sqrt(np.diag(matrix))
                 if np.any(scale == 0):
                     raise CalibrationError(f"{triad} axis {'xyz'[axis]}: no test excites column(s) "
@@ -338,7 +347,7 @@ class Calibrator:
                 theta[axis, c] = values
                 rss = 0.0
                 for k in used:
-                    gram = self.gram[k, t]
+                    gram = grams[k, t]
                     rss += weight * (gram[7 + axis, 7 + axis] - 2 * values @ gram[c, 7 + axis]
                                      + values @ gram[index] @ values)
                 dof = int(self.count[used].sum()) - len(c)
@@ -352,7 +361,7 @@ class Calibrator:
                 if tests_dof >= 3:
                     chi2 = 0.0
                     for k in used:
-                        gram, n = self.gram[k, t], self.count[k]
+                        gram, n = grams[k, t], self.count[k]
                         mean = (gram[0, 7 + axis] - values @ gram[0, c]) / n
                         chi2 += (mean / (density[axis] / np.sqrt(n * weight))) ** 2
                     threshold = tests_dof * (1 - 2 / (9 * tests_dof) + 2.326 * np.sqrt(2 / (9 * tests_dof))) ** 3
