@@ -11,12 +11,11 @@ import json
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import CalibrationModel, parameter_vector
+from fixturegen.calibrate import TRIADS, CalibrationModel, NoiseDensities, parameter_vector
 from fixturegen.cli import main
 from fixturegen.identifiability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
                                         estimate_jointly_from_bins, rotation_vector, skew)
 from fixturegen.plan import load_plan
-from fixturegen.calibrate import NoiseDensities
 from fixturegen.simulate import gauss_markov, load_truth
 from fixturegen.units import ARCSEC, DEG
 
