@@ -26,6 +26,7 @@ from typing import Sequence
 import numpy as np
 import sympy as sp
 
+from .attitude import skew, vee
 from .calibrate import (AXES, TRIADS, CalibrationModel, CalibrationResult, NoiseDensities, SegmentLike, regressors,
                         solve, accumulate)
 from .derive import StationDerivation
@@ -1001,18 +1002,13 @@ def _scaled_covariance(problem: _JointProblem, jac: np.ndarray, covariance: np.n
 
 def rotation_vector(C: np.ndarray) -> np.ndarray:
     """phi with C = exp(-[phi x]) for a passive rotation matrix C (the frame turned by phi): for small
-    angles C ~ I - [phi x]."""
+    angles C ~ I - [phi x]. The angle comes from atan2, which keeps its digits for small rotations."""
     C = np.asarray(C, float)
-    angle = np.arccos(np.clip((np.trace(C) - 1) / 2, -1.0, 1.0))
-    skew = (C - C.T) / 2  # = -sin(angle) [u x]
-    axis_sin = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
-    factor = 1.0 if angle < 1e-12 else angle / np.sin(angle)
+    axis_sin = vee(C)  # = -sin(angle) u
+    sin_angle = np.linalg.norm(axis_sin)
+    angle = np.arctan2(sin_angle, (np.trace(C) - 1) / 2)
+    factor = 1.0 if sin_angle == 0.0 else angle / sin_angle
     return -axis_sin * factor
-
-
-def skew(vector: np.ndarray) -> np.ndarray:
-    x, y, z = vector
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 __all__ = ["StationFunctions", "PlanFunctions", "as_plan_functions", "turn_axis", "estimate_jointly_from_bins",

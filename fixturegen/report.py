@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write
 from .calibrate import AXES, TRIADS, CalibrationResult
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
 from .model import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
@@ -70,7 +71,8 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
 def write_calibration_json(path: str | Path, result: CalibrationResult, hashes: dict[str, str], compensation: bool,
                            joint=None) -> dict:
     document = calibration_document(result, hashes, compensation, joint)
-    Path(path).write_text(json.dumps(document, indent=2) + "\n")
+    text = json.dumps(document, indent=2) + "\n"
+    atomic_write(path, lambda temporary: temporary.write_text(text))
     return document
 
 
@@ -156,7 +158,7 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
         axis.legend(loc="best", fontsize=8)
         figure.tight_layout()
         path = directory / f"{stem}_{triad}.png"
-        figure.savefig(path, dpi=110)
+        atomic_write(path, lambda temporary: figure.savefig(temporary, dpi=110, format="png"))
         plt.close(figure)
         paths.append(path)
     return paths
@@ -214,5 +216,6 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
     if joint is not None:
         lines += ["", "## Joint estimation of deviations and azimuth", "", joint.text()]
     path = directory / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    text = "\n".join(lines) + "\n"
+    atomic_write(path, lambda temporary: temporary.write_text(text))
     return path

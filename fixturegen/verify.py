@@ -188,6 +188,8 @@ def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", po
     that `expand` cannot reduce cheaply; those elements are checked at 50 digits instead."""
     zero = {s: 0 for s in derivation.deviation_symbols}
     chain = simplify_chain([r.subs(zero) for r in derivation.correction_chain])
+    collapses = PropertyResult("correction chain collapses to I at zero deviations", chain.is_identity, "proof",
+                               "chain algebra" if chain.is_identity else f"left: {chain}")
     simple = derivation.simple["C_B_X"]
     if len(simple.rotations) > SYMBOLIC_FACTORS:  # too long to substitute into as a tree: see _check_matrices
         at_zero = evaluator.simple_chain(SimpleChain(tuple(r.subs(zero) for r in simple.rotations),
@@ -195,8 +197,7 @@ def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", po
         worst = _max_abs(at_zero, [[int(i == j) for j in range(3)] for i in range(3)])
         closed = PropertyResult("C_B_X = I at zero deviations", worst < TOLERANCE, f"numeric ({DIGITS} digits)",
                                 f"max |C_B_X - I| {mpmath.nstr(worst, 3)}, canonical chain factor by factor")
-        return [closed, PropertyResult("correction chain collapses to I at zero deviations", chain.is_identity,
-                                       "proof", "chain algebra" if chain.is_identity else f"left: {chain}")]
+        return [closed, collapses]
     residue = [sp.expand(e) for e in derivation.C_B_X.xreplace(zero) - sp.eye(3)]
     open_elements = [e for e in residue if e != 0]
     if not open_elements:
@@ -206,11 +207,7 @@ def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", po
         closed = PropertyResult("C_B_X = I at zero deviations", worst < TOLERANCE,
                                 f"exact for {9 - len(open_elements)} elements, numeric ({DIGITS} digits) for the rest",
                                 f"max |C_B_X - I| {mpmath.nstr(worst, 3)}")
-    return [
-        closed,
-        PropertyResult("correction chain collapses to I at zero deviations", chain.is_identity, "proof",
-                       "chain algebra" if chain.is_identity else f"left: {chain}"),
-    ]
+    return [closed, collapses]
 
 
 def _equal_elements(derived: sp.Expr, typed: sp.Expr, evaluator: _Evaluator, points) -> tuple[bool, str]:
