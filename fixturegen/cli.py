@@ -132,7 +132,7 @@ def cmd_calibrate(args) -> int:
     (compensated) or with none (`--no-compensation`); the other variant is run too, for the
     paper's Table 1 comparison in the report."""
     from .calibrate import CalibrationModel, calibrate
-    from .identifiability import PlanFunctions, analyse, bins_from_segments, estimate_jointly
+    from .identifiability import PlanFunctions, analyse, bins_from_segments
     from .plan import load_plan
     from .recording import read_recording
     from .report import file_hash, summary_text, write_calibration_json, write_report
@@ -157,16 +157,7 @@ def cmd_calibrate(args) -> int:
         identifiability = analyse(functions, bins_from_segments(tests), model, _noise_of(result),
                                   functions.parameters(compensated=compensation))
         if args.estimate_deviations:
-            priors = True
-            if args.no_deviation_priors:
-                hidden = [f.name for f in identifiability.findings[:-1] if not np.isfinite(f.joint_sigma)]
-                if hidden:
-                    raise FixtureError(Location(args.plan), f"--no-deviation-priors: {', '.join(hidden)} cannot be "
-                                       "estimated from this plan and model (see the identifiability report)",
-                                       "keep the station's measurements as priors, or use a plan with mountings "
-                                       "or a lower-triangular K that observes them")
-                priors = [functions.parameter_names[-1]]  # the azimuth keeps its measurement
-            joint = estimate_jointly(tests, functions, model, _noise_of(result), start=result, use_priors=priors)
+            joint = _joint_estimate(args, tests, functions, identifiability, model, result)
     elif args.estimate_deviations:
         raise FixtureError(Location(args.recording), "--estimate-deviations needs the table angles per sample",
                            "segments with `tilt` and `index` arrays")
@@ -177,6 +168,23 @@ def cmd_calibrate(args) -> int:
     print(summary_text(result))
     print(f"wrote {args.out / 'calibration.json'} and {report}")
     return EXIT_OK
+
+
+def _joint_estimate(args, tests, functions, identifiability, model, result):
+    """--estimate-deviations: deviations and azimuth with the sensor coefficients, by Gauss-Newton.
+    With --no-deviation-priors the deviations come from the data alone, which needs them observable."""
+    from .identifiability import estimate_jointly
+
+    priors = True
+    if args.no_deviation_priors:
+        hidden = [f.name for f in identifiability.findings[:-1] if not np.isfinite(f.joint_sigma)]
+        if hidden:
+            raise FixtureError(Location(args.plan), f"--no-deviation-priors: {', '.join(hidden)} cannot be "
+                               "estimated from this plan and model (see the identifiability report)",
+                               "keep the station's measurements as priors, or use a plan with mountings "
+                               "or a lower-triangular K that observes them")
+        priors = [functions.parameter_names[-1]]  # the azimuth keeps its measurement
+    return estimate_jointly(tests, functions, model, _noise_of(result), start=result, use_priors=priors)
 
 
 def _noise_of(result):
