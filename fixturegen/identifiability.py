@@ -31,17 +31,34 @@ from .calibrate import (AXES, TRIADS, CalibrationModel, CalibrationResult, Noise
                         solve, accumulate)
 from .derive import StationDerivation
 from .plan import DEFAULT_MOUNTING
+from .segments import GL_NODES, GL_WEIGHTS
 from .symbols import AZIMUTH, G, INDEX, INDEX_RATE, LAT, TILT, TILT_RATE
 from .units import ARCSEC
 
-#: Gauss-Legendre nodes and weights on [0, 1]: the mean of a smooth function over a bin of a rate test.
-_GAUSS_NODES = (0.5 + 0.5 * np.array([-np.sqrt(3 / 5), 0.0, np.sqrt(3 / 5)]))
-_GAUSS_WEIGHTS = np.array([5 / 18, 8 / 18, 5 / 18])
-
-
 # --- reference functions ---------------------------------------------------------------------------
 
-class StationFunctions:
+class _StationParameters:
+    """The station parameter vector (deviations, then the azimuth A) of StationFunctions and
+    PlanFunctions: both have `measured` and `parameter_names` in that order."""
+
+    def parameters(self, deviations: dict[str, float] | np.ndarray | None = None, azimuth: float | None = None,
+                   compensated: bool = True) -> np.ndarray:
+        """A station parameter vector: the measured values, or zero deviations when uncompensated."""
+        values = self.measured.copy()
+        if not compensated:
+            values[:-1] = 0.0
+        if deviations is not None:
+            if isinstance(deviations, dict):
+                for name, value in deviations.items():
+                    values[self.parameter_names.index(name)] = value
+            else:
+                values[:-1] = deviations
+        if azimuth is not None:
+            values[-1] = azimuth
+        return values
+
+
+class StationFunctions(_StationParameters):
     """References f (m/s^2) and w (rad/s) in X as functions of the table state and the station parameters.
 
     Station parameters, in order: the fixture's deviations, then the table azimuth `A` (rad). Latitude
@@ -70,22 +87,6 @@ class StationFunctions:
     @property
     def deviation_count(self) -> int:
         return len(self.parameter_symbols) - 1
-
-    def parameters(self, deviations: dict[str, float] | np.ndarray | None = None, azimuth: float | None = None,
-                   compensated: bool = True) -> np.ndarray:
-        """A station parameter vector: the measured values, or zero deviations when uncompensated."""
-        values = self.measured.copy()
-        if not compensated:
-            values[:-1] = 0.0
-        if deviations is not None:
-            if isinstance(deviations, dict):
-                for name, value in deviations.items():
-                    values[self.parameter_names.index(name)] = value
-            else:
-                values[:-1] = deviations
-        if azimuth is not None:
-            values[-1] = azimuth
-        return values
 
     def references(self, tilt, index, tilt_rate, index_rate, parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(f, w), each (n, 3), at table angles/rates (arrays broadcast together) and parameters (q,)."""
@@ -136,7 +137,7 @@ class StationFunctions:
         return self._casadi
 
 
-class PlanFunctions:
+class PlanFunctions(_StationParameters):
     """References of every mounting of a plan, in that mounting's sensor frame S, as functions of one
     station parameter vector shared by all mountings.
 
@@ -221,22 +222,6 @@ class PlanFunctions:
     @property
     def mounting_names(self) -> list[str]:
         return list(self.mountings)
-
-    def parameters(self, deviations: dict[str, float] | np.ndarray | None = None, azimuth: float | None = None,
-                   compensated: bool = True) -> np.ndarray:
-        """A station parameter vector: the measured values, or zero deviations when uncompensated."""
-        values = self.measured.copy()
-        if not compensated:
-            values[:-1] = 0.0
-        if deviations is not None:
-            if isinstance(deviations, dict):
-                for name, value in deviations.items():
-                    values[self.parameter_names.index(name)] = value
-            else:
-                values[:-1] = deviations
-        if azimuth is not None:
-            values[-1] = azimuth
-        return values
 
     def local(self, parameters: np.ndarray, mounting: str = DEFAULT_MOUNTING) -> np.ndarray:
         """The parameter vector of a mounting's own StationFunctions (its deviations, then A)."""
@@ -389,8 +374,8 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
             count = part.stop - part.start
             half_t = (t1 - t0) / max(count - 1, 1) / 2 if count > 1 else tilt_rate / rate_hz / 2
             half_i = (i1 - i0) / max(count - 1, 1) / 2 if count > 1 else index_rate / rate_hz / 2
-            node_t = (t0 - half_t) + (t1 - t0 + 2 * half_t) * _GAUSS_NODES
-            node_i = (i0 - half_i) + (i1 - i0 + 2 * half_i) * _GAUSS_NODES
+            node_t = (t0 - half_t) + (t1 - t0 + 2 * half_t) * GL_NODES
+            node_i = (i0 - half_i) + (i1 - i0 + 2 * half_i) * GL_NODES
             rows.append((segment.test_id, count, rate_hz, acc[part].mean(0), gyr[part].mean(0), node_t, node_i,
                          tilt_rate, index_rate))
         mountings += [getattr(segment, "mounting", None) or DEFAULT_MOUNTING] * (len(rows) - start_count)
@@ -398,7 +383,7 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
                 np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
                 np.array([r[5] for r in rows]), np.array([r[6] for r in rows]),
                 np.array([np.full(3, r[7]) for r in rows]), np.array([np.full(3, r[8]) for r in rows]),
-                np.tile(_GAUSS_WEIGHTS, (len(rows), 1)), np.array(mountings, dtype=object))
+                np.tile(GL_WEIGHTS, (len(rows), 1)), np.array(mountings, dtype=object))
 
 
 @dataclass

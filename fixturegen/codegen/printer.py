@@ -292,6 +292,18 @@ def digits17(value: sp.Expr) -> str:
 _ATOM, _MUL, _ADD = 3, 2, 1
 
 
+def split_powers(factors) -> tuple[list, list]:
+    """The factors of a product as (numerator, denominator) lists, whole powers written out as
+    repeated factors: `x**2 / y` gives ([x, x], [y])."""
+    numerator, denominator = [], []
+    for factor in factors:
+        base, exponent = factor.as_base_exp()
+        if not exponent.is_Integer:
+            raise NotImplementedError(f"cannot print non-integer power {factor}")
+        (numerator if exponent > 0 else denominator).extend([base] * abs(int(exponent)))
+    return numerator, denominator
+
+
 class ExpressionPrinter:
     """Prints sympy expressions of +, -, *, /, integer powers, symbols and constants.
 
@@ -360,12 +372,7 @@ class ExpressionPrinter:
         variables = [f for f in factors if not self._is_constant(f)]
         if not variables:
             return self._print(constant)
-        numerator, denominator = [], []
-        for factor in variables:
-            base, exponent = factor.as_base_exp()
-            if not exponent.is_Integer:
-                raise NotImplementedError(f"cannot print non-integer power {factor}")
-            (numerator if exponent > 0 else denominator).extend([base] * abs(int(exponent)))
+        numerator, denominator = split_powers(variables)
         sign = ""
         if constant.is_negative:
             sign, constant = "-", -constant

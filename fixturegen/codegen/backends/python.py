@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..printer import _ATOM, _MUL, CodeModel, ExpressionPrinter, digits17
+from ..printer import _ATOM, _MUL, CodeModel, ExpressionPrinter, digits17, split_powers
 from ..spec import FunctionSpec
 from .base import Statements
 
@@ -59,12 +59,7 @@ class NumpyPrinter(ExpressionPrinter):
                 if factor.is_Add and self._negations(-factor) <= self._negations(factor):
                     variables[k], negative = sp.expand(-factor, deep=False, mul=False), False
                     break
-        numerator, denominator = [], []
-        for factor in variables:
-            base, exponent = factor.as_base_exp()
-            if not exponent.is_Integer:
-                raise NotImplementedError(f"cannot print non-integer power {factor}")
-            (numerator if exponent > 0 else denominator).extend([base] * abs(int(exponent)))
+        numerator, denominator = split_powers(variables)
         parts = [] if constant == 1 else [("-" if negative else "") + digits17(constant)]
         if parts:
             negative = False  # on the literal: Python folds -1.5 into the constant
