@@ -24,11 +24,6 @@ from .imu_model import AccelerometerModel, GyroModel, ImuModel
 
 TRIADS = ("accelerometer", "gyroscope")
 AXES = "xyz"
-#: Columns of the regressor z in each triad (docs/calibration.md).
-REGRESSOR_COLUMNS = {
-    "accelerometer": ["1", "f_x", "f_y", "f_z", "f_x^2", "f_y^2", "f_z^2"],
-    "gyroscope": ["1", "w_x", "w_y", "w_z", "f_x", "f_y", "f_z"],
-}
 K_FORMS = ("full", "lower")
 
 

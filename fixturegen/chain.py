@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Sequence
 
-import mpmath
 import numpy as np
 import sympy as sp
 
@@ -61,11 +60,8 @@ def elementary(axis: str, angle: sp.Expr) -> sp.Matrix:
     return _elementary(axis, c, s, sp.Matrix)
 
 
-def elementary_numeric(axis: str, angle, backend: str = "numpy"):
-    """The same matrix numerically: an independent evaluation for tests and verification."""
-    if backend == "mpmath":
-        c, s = mpmath.cos(angle), mpmath.sin(angle)
-        return _elementary(axis, c, s, mpmath.matrix)
+def elementary_numeric(axis: str, angle: float) -> np.ndarray:
+    """The same matrix in floating point (numpy), for numeric code such as navigation."""
     c, s = float(np.cos(angle)), float(np.sin(angle))
     return _elementary(axis, c, s, lambda rows: np.array(rows, dtype=float))
 
@@ -85,20 +81,6 @@ def product(chain: Sequence[Rotation]) -> sp.Matrix:
     result = sp.eye(3)
     for rotation in chain:
         result = rotation.matrix() * result
-    return result
-
-
-def product_numeric(chain: Sequence[Rotation], values: dict, backend: str = "mpmath"):
-    """The chain's product evaluated numerically factor by factor, at `values` {symbol: number}."""
-    eye = mpmath.eye(3) if backend == "mpmath" else np.eye(3)
-    result = eye
-    for rotation in chain:
-        angle = sp.sympify(rotation.angle)
-        number = angle.evalf(mpmath.mp.dps + 5, subs=values) if backend == "mpmath" else float(angle.subs(values))
-        if backend == "mpmath":
-            number = mpmath.mpf(str(number)) if number.is_real else mpmath.mpf(number)
-        m = elementary_numeric(rotation.axis, number, backend)
-        result = m * result if backend == "mpmath" else m @ result
     return result
 
 

@@ -233,8 +233,3 @@ def parse_angle(value: object, symbols: Mapping[str, sp.Symbol], location: Locat
 def parse_number(value: object, symbols: Mapping[str, sp.Symbol], location: Location) -> sp.Expr:
     """A dimensionless expression such as a matrix element: `sqrt(2)/2*sin(alpha2)`, `cos(45 deg)`."""
     return _Parser(_as_text(value, location, "a matrix element"), symbols, location).parse(NUMBER)
-
-
-def parse_angle_value(value: object, location: Location) -> float:
-    """A numeric angle (no symbols) in radians, e.g. for a deviation's value or a `--set`."""
-    return float(parse_angle(value, {}, location))

@@ -219,16 +219,9 @@ class PlanFunctions(_StationParameters):
     def deviation_count(self) -> int:
         return len(self.parameter_names) - 1
 
-    @property
-    def mounting_names(self) -> list[str]:
-        return list(self.mountings)
-
     def local(self, parameters: np.ndarray, mounting: str = DEFAULT_MOUNTING) -> np.ndarray:
         """The parameter vector of a mounting's own StationFunctions (its deviations, then A)."""
         return np.asarray(parameters, float)[self._index[mounting]]
-
-    def parameter_indices(self, mounting: str = DEFAULT_MOUNTING) -> np.ndarray:
-        return self._index[mounting].copy()
 
     def references(self, tilt, index, tilt_rate, index_rate, parameters: np.ndarray,
                    mounting: str = DEFAULT_MOUNTING) -> tuple[np.ndarray, np.ndarray]:

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-import sympy as sp
 
 from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate, parameter_vector
 from fixturegen.identifiability import analyse, bins_from_segments, estimate_jointly, rotation_vector, skew
-from fixturegen.units import ARCSEC, DEG
+from fixturegen.units import ARCSEC
 
 from .synthetic import INDUSTRIAL_NOISE, plan_for, simulate_segments, station_functions, typical_truth
 
