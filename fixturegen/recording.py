@@ -52,6 +52,11 @@ FLATLINE_SAMPLES = 20
 FLATLINE_MIN_LEVELS = 10
 
 
+def block_starts(test_id: np.ndarray) -> np.ndarray:
+    """The first row of each run of equal test ids (no sort of all rows needed)."""
+    return np.concatenate(([0], np.flatnonzero(test_id[1:] != test_id[:-1]) + 1))
+
+
 @dataclass(frozen=True)
 class Exclusion:
     """Rows left out of a recording, and why (file rows: CSV line numbers, NPZ array indices)."""
@@ -102,9 +107,7 @@ class Recording:
         test_id = np.asarray(self.test_id)
         if test_id.size == 0:
             return []
-        # The first row of each test starts a run of equal ids: no sort of all rows needed.
-        starts = np.concatenate(([0], np.flatnonzero(test_id[1:] != test_id[:-1]) + 1))
-        return list(dict.fromkeys(int(i) for i in test_id[starts]))
+        return list(dict.fromkeys(int(i) for i in test_id[block_starts(test_id)]))
 
     def rows_of(self, test_id: int) -> np.ndarray:
         return np.flatnonzero(self.test_id == test_id)
@@ -329,7 +332,7 @@ def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, 
         raise FixtureError(table.location(row + 1, "time_s"),
                            f"time {float(time[row + 1])!r} s does not increase (previous row: {float(time[row])!r} s)",
                            "time stamps must increase strictly; sort the rows or fix the clock")
-    starts = np.concatenate(([0], np.flatnonzero(np.diff(test_id) != 0) + 1))
+    starts = block_starts(test_id)
     block_ids = test_id[starts]
     seen: dict[int, int] = {}
     for start, tid in zip(starts, block_ids):
@@ -447,7 +450,7 @@ def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] 
         exclusions.append(Exclusion(int(tid), tuple(table.row_label(int(r)) for r in rows),
                                     f"not finite: {', '.join(names)}"))
     keep = ~bad if exclusions else slice(None)  # no copies of the columns when every row is kept
-    starts = np.concatenate(([0], np.flatnonzero(np.diff(test_id) != 0) + 1))
+    starts = block_starts(test_id)
     first_time = {int(test_id[s]): float(time[s]) for s in starts}
     # (n, 3) views of (3, n) copies: each column is copied contiguously (column_stack's strided
     # writes cost twice as much), and the estimator reads them by column.
