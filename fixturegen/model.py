@@ -25,14 +25,13 @@ from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.error import MarkedYAMLError
 from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScalarString
 
-from . import earth
+from . import earth, resources
 from .chain import Rotation
 from .errors import FixtureError, Location
 from .expr import FUNCTIONS, parse_angle, parse_number
 from .symbols import AZIMUTH, INDEX, RESERVED_NAMES, TILT
 from .units import ACCELERATION_UNITS, ANGLE_UNITS, LENGTH_UNITS, valid_units
 
-SCHEMA_DIR = Path(__file__).parent / "schema"
 KINDS = ("turntable", "fixture", "station")
 
 
@@ -218,12 +217,12 @@ def _read_yaml(path: Path, referenced_from: Location | None, kinds: tuple[str, .
 
 @lru_cache(maxsize=None)
 def _validator(kind: str) -> jsonschema.Draft202012Validator:
-    resources = []
-    for schema_file in sorted(SCHEMA_DIR.glob("*.json")):
+    registered = []
+    for schema_file in sorted(resources.schema_dir().glob("*.json")):
         schema = json.loads(schema_file.read_text())
-        resources.append((schema["$id"], referencing.Resource.from_contents(schema)))
-    registry = referencing.Registry().with_resources(resources)
-    schema = json.loads((SCHEMA_DIR / f"{kind}.json").read_text())
+        registered.append((schema["$id"], referencing.Resource.from_contents(schema)))
+    registry = referencing.Registry().with_resources(registered)
+    schema = json.loads((resources.schema_dir() / f"{kind}.json").read_text())
     return jsonschema.Draft202012Validator(schema, registry=registry)
 
 
@@ -532,11 +531,8 @@ def load_station(path: str | Path) -> Station:
     return document
 
 
-def find_stations(root: str | Path = "fixtures") -> list[Path]:
+def find_stations(root: str | Path) -> list[Path]:
     """Every station file below `root`, sorted by path so that runs are deterministic."""
-    found = []
-    for path in sorted(Path(root).rglob("*.yaml")):
-        text = path.read_text(encoding="utf-8")
-        if re.search(r"^kind:\s*station\s*$", text, re.MULTILINE):
-            found.append(path)
-    return found
+    from .workspace import documents_below
+
+    return documents_below(Path(root), ("station",))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, resources
 from .evaluation import (analytic_values, calibrate_both, correction_rotation,
                          navigate_with_coefficients, schuler_tilt_position, self_aligned_states, shortened_plan,
                          table2_alignments)
@@ -28,8 +28,8 @@ from .simulate import load_truth, simulate, true_reference_models
 from .units import ARCMIN, ARCSEC, DEG
 from .vibration import STATIC, VibrationSpectrum, vibration_motion
 
-ROOT = Path(__file__).resolve().parents[1]
-FIXTURES = ROOT / "fixtures"
+#: The shipped example files the evaluation runs on (package data, not the source tree).
+FIXTURES = resources.examples_dir()
 #: Sizes of the full run and of the CI run (`--quick`).
 SIZES = {
     False: {"static_s": None, "rate_deg_s": None, "align_s": 300.0, "nav_s": 300.0, "nav_hz": 1000.0, "steps": 201},
@@ -62,8 +62,10 @@ class PaperResults:
 
 
 def _rel(path: Path) -> str:
+    """A shipped example file as `fixturegen init` lays it out (fixtures/plans/...): the same text
+    whether the package is installed or run from a checkout."""
     try:
-        return str(path.relative_to(ROOT))
+        return "fixtures/" + Path(path).relative_to(FIXTURES).as_posix()
     except ValueError:
         return str(path)
 
