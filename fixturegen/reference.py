@@ -10,19 +10,19 @@ angles, with the site and azimuth fixed and the deviations chosen by the caller:
 All outputs are in the INS frame: the fixture's body frame X, turned by the mounting rotation C_X^S
 when the INS sits turned on the fixture (plan mountings). SI units throughout.
 
-The numbers come from the station's *generated* numpy functions (`generated/<station>/python/`,
-imported by path, no sympy at evaluation time; `FIXTUREGEN_GENERATED` points elsewhere): a missing
-or stale file (its header's source hash is not the station's) is an error that says to run
-`fixturegen generate`. `functions="lambdify"` evaluates the derivation's expressions through sympy's
-lambdify instead (what the tests compare against); a plan mounting on a fixture other than the
-station's own has no generated code and always uses lambdify.
+The numbers come from the station's numpy functions as `fixturegen generate` would write them
+(`python/<station>.py`), rendered in memory from the derivation (no sympy at evaluation time), never
+read from a generated/ folder: generated/ is the artefact for firmware and review, which `check`
+proves fresh. The rendered module is cached by its freshness hash (sources, templates, fixturegen
+version) in the user cache folder (`FIXTUREGEN_CACHE_DIR` overrides it; platformdirs otherwise).
+`functions="lambdify"` evaluates the derivation's expressions through sympy's lambdify instead (what
+the tests compare against); a plan mounting on a fixture other than the station's own has no
+generated code and always uses lambdify.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import os
-import re
 from pathlib import Path
 from types import ModuleType
 from typing import Callable, Mapping
@@ -30,47 +30,58 @@ from typing import Callable, Mapping
 import numpy as np
 import sympy as sp
 
+from .atomic import atomic_write
 from .derive import StationDerivation
 from .errors import FixtureError, Location
 
 #: Outputs of the lambdified function, in order, with their shapes.
 _OUTPUTS = (("f_B", (3,)), ("w_B", (3,)), ("rate_tilt", (3,)), ("rate_index", (3,)), ("C_N_X", (3, 3)))
-#: Where `fixturegen generate` writes (override with FIXTUREGEN_GENERATED).
-GENERATED_DIR = Path(__file__).resolve().parents[1] / "generated"
-_HASH = re.compile(r"SHA-256 over their bytes in this order: ([0-9a-f]{64})")
-_MODULES: dict[tuple[str, str], ModuleType] = {}
+_MODULES: dict[str, ModuleType] = {}
 
 
-def generated_dir() -> Path:
-    return Path(os.environ.get("FIXTUREGEN_GENERATED", GENERATED_DIR))
+def cache_dir() -> Path:
+    """Where rendered numpy modules are kept between runs: FIXTUREGEN_CACHE_DIR, else the user cache folder."""
+    explicit = os.environ.get("FIXTUREGEN_CACHE_DIR")
+    if explicit:
+        return Path(explicit)
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("fixturegen", appauthor=False))
+
+
+def _module_source(derivation: StationDerivation, key: str) -> tuple[str, str]:
+    """(source text, file name for tracebacks) of the station's numpy module, from the cache or rendered."""
+    cached = cache_dir() / "numpy" / f"{derivation.station.name}-{key[:20]}.py"
+    try:
+        return cached.read_text(encoding="utf-8"), str(cached)
+    except OSError:
+        pass
+    from .codegen import numpy_module_source
+
+    source = numpy_module_source(derivation)
+    try:  # a cache that cannot be written costs time, nothing else
+        atomic_write(cached, lambda temporary: Path(temporary).write_text(source, encoding="utf-8"))
+    except OSError:
+        return source, f"<fixturegen numpy functions of {derivation.station.name}>"
+    return source, str(cached)
 
 
 def generated_module(derivation: StationDerivation) -> ModuleType:
-    """The station's generated numpy module (`generated/<station>/python/<station>.py`), imported by path.
+    """The station's numpy module, as `fixturegen generate` writes it, compiled in memory.
 
-    Raises FixtureError -- run `fixturegen generate` -- when it is missing, or when it was generated from
-    station files other than these (the SHA-256 in its header differs from the station's source hash).
-    """
-    station = derivation.station
-    path = generated_dir() / station.name / "python" / f"{station.name}.py"
-    hint = "run `fixturegen generate` (and commit generated/)"
-    if not path.is_file():
-        raise FixtureError(Location(str(path)), f"no generated numpy functions of station {station.name!r}", hint)
-    found = _HASH.search(path.read_text(encoding="utf-8")[:4000])
-    wanted = station.source_hash()
-    if found is None or found.group(1) != wanted:
-        raise FixtureError(Location(str(path)), f"the generated functions of station {station.name!r} are stale: made "
-                           f"from sources {found.group(1)[:12] if found else '(no hash)'}..., the station's sources are "
-                           f"{wanted[:12]}...", hint)
-    key = (str(path), wanted)
+    Rendered from the derivation on first use and cached by freshness hash (module docstring)."""
+    from .codegen import freshness_hash
+
+    key = freshness_hash(derivation)
     if key not in _MODULES:
-        spec = importlib.util.spec_from_file_location(f"fixturegen_generated_{station.name}_{wanted[:12]}", path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        source, filename = _module_source(derivation, key)
+        module = ModuleType(f"fixturegen_numpy_{derivation.station.name}_{key[:12]}")
+        module.__file__ = filename
+        exec(compile(source, filename, "exec"), module.__dict__)  # our own rendered code, keyed by hash
         names = tuple(s.name for s in derivation.deviation_symbols)
         if tuple(module.DEVIATIONS) != names:
-            raise FixtureError(Location(str(path)), f"generated deviations {module.DEVIATIONS} differ from the "
-                               f"station's {names}", hint)
+            raise FixtureError(Location(filename), f"numpy functions with deviations {module.DEVIATIONS} differ "
+                               f"from the station's {names}", f"remove the cache folder {cache_dir()}")
         _MODULES[key] = module
     return _MODULES[key]
 
@@ -156,13 +167,15 @@ class ReferenceModel:
         return out
 
     def _generated(self, tilt, index, parts) -> dict[str, np.ndarray]:
-        module, deviations, out = self._module, np.asarray(self.deviation_values, dtype=float), {}
+        module, out = self._module, {}
+        # A fixture with no deviations (`deviations: []`) has functions without that argument.
+        deviations = (np.asarray(self.deviation_values, dtype=float),) if module.DEVIATIONS else ()
         if "reference" in parts:
-            out["f_B"], out["w_B"] = module.reference(tilt, index, self.azimuth, self.latitude, self.gravity, deviations)
+            out["f_B"], out["w_B"] = module.reference(tilt, index, self.azimuth, self.latitude, self.gravity, *deviations)
         if "rate_axes" in parts:
-            out["rate_tilt"], out["rate_index"] = module.rate_axes(tilt, index, deviations)
+            out["rate_tilt"], out["rate_index"] = module.rate_axes(tilt, index, *deviations)
         if "dcm" in parts:
-            out["C_N_X"] = module.dcm(tilt, index, self.azimuth, deviations)
+            out["C_N_X"] = module.dcm(tilt, index, self.azimuth, *deviations)
         return out
 
     def _lambdify(self, tilt, index, n) -> dict[str, np.ndarray]:

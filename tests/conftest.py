@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -21,6 +22,8 @@ PLANS = ROOT / "fixtures" / "plans"
 TRUTHS = ROOT / "fixtures" / "truth"
 FIXTURES = ROOT / "fixtures"
 sys.path.insert(0, str(Path(__file__).parent))
+# Rendered numpy functions (fixturegen/reference.py) are cached per test session, not in the user's cache.
+os.environ.setdefault("FIXTUREGEN_CACHE_DIR", tempfile.mkdtemp(prefix="fixturegen-test-cache-"))
 
 
 @pytest.fixture

@@ -208,18 +208,31 @@ def test_reference_model_generated_equals_lambdify(derivations, station):
                 np.testing.assert_allclose(g, w, rtol=0, atol=1e-13)
 
 
-def test_reference_model_says_to_run_generate_when_code_is_missing_or_stale(derivations, tmp_path, monkeypatch):
+def test_reference_model_needs_no_generated_folder_and_caches_by_freshness_hash(derivations, rendered, tmp_path,
+                                                                               monkeypatch):
+    """simulate and calibrate evaluate the numpy functions rendered in memory (no generated/ read); the
+    rendered module is cached, keyed by the hash of sources, templates and version, and is the very file
+    `generate` writes."""
+    from fixturegen import reference
+    from fixturegen.codegen import freshness_hash
+
     sd = derivations["flat"]
-    monkeypatch.setenv("FIXTUREGEN_GENERATED", str(tmp_path))
-    with pytest.raises(FixtureError) as missing:
-        ReferenceModel(sd)
-    assert "no generated numpy functions of station 'flat'" in str(missing.value.format())
-    assert "run `fixturegen generate`" in missing.value.format()
-    target = tmp_path / "flat" / "python" / "flat.py"
-    target.parent.mkdir(parents=True)
-    text = (ROOT / "generated" / "flat" / "python" / "flat.py").read_text()
-    target.write_text(text.replace(sd.station.source_hash(), "0" * 64))
-    with pytest.raises(FixtureError) as stale:
-        ReferenceModel(sd)
-    assert "are stale" in stale.value.format() and "run `fixturegen generate`" in stale.value.format()
-    assert ReferenceModel(sd, functions="lambdify").static(0.0, 0.0)[0].shape == (1, 3)
+    monkeypatch.setenv("FIXTUREGEN_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(reference, "_MODULES", {})
+    monkeypatch.chdir(tmp_path)  # no generated/ below the working folder either
+    want = ReferenceModel(sd, functions="lambdify").static([0.1, 1.2], [0.3, -2.0])
+    got = ReferenceModel(sd).static([0.1, 1.2], [0.3, -2.0])
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=0, atol=1e-13)
+    cached = list((tmp_path / "cache" / "numpy").glob("flat-*.py"))
+    assert [p.name for p in cached] == [f"flat-{freshness_hash(sd)[:20]}.py"]
+    assert cached[0].read_bytes() == rendered[1]["flat"]["python/flat.py"]
+    # A second process reads the cache: it must be what is executed (a marker added to it shows).
+    cached[0].write_text(cached[0].read_text() + "\nCACHE_MARKER = 1\n")
+    monkeypatch.setattr(reference, "_MODULES", {})
+    assert getattr(reference.generated_module(sd), "CACHE_MARKER", None) == 1
+    # An unwritable cache folder costs time only.
+    (tmp_path / "blocked").write_text("a file, not a folder")
+    monkeypatch.setenv("FIXTUREGEN_CACHE_DIR", str(tmp_path / "blocked"))
+    monkeypatch.setattr(reference, "_MODULES", {})
+    np.testing.assert_allclose(ReferenceModel(sd).static(0.1, 0.3)[0], want[0][:1], rtol=0, atol=1e-13)

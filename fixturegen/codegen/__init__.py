@@ -1,5 +1,6 @@
 """Code generation: embedded C, numpy and CasADi functions of each station, from one set of
-expressions (spec.py) through Jinja2 templates (templates/ at the repository root).
+expressions (spec.py) through Jinja2 templates (templates/ at the repository root, shipped in the
+package as fixturegen.templates; fixturegen/resources.py).
 
     generate(stations, out_dir)   render every station and write `out_dir/<station>/` atomically
     check(stations, out_dir)      re-derive, re-verify, render in memory and compare with out_dir
@@ -23,21 +24,21 @@ import jinja2
 import sympy as sp
 
 from .. import __version__
+from .. import resources
 from ..derive import OMEGA, StationDerivation, derive_station
 from ..errors import FixtureError, Location
 from ..model import find_stations, load_station
-from .backends import BACKENDS
+from .backends import BACKENDS, PythonBackend
 from .calibrator import calibrator_files, plans_of, unsupported
 from .printer import digits17, lower
 from .spec import station_functions
 
-TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
 STAGING_PREFIX = ".fixturegen-staging-"
 PREVIOUS_PREFIX = ".fixturegen-previous-"
 
 
 def _environment() -> jinja2.Environment:
-    environment = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), trim_blocks=True,
+    environment = jinja2.Environment(loader=jinja2.FileSystemLoader(str(resources.templates_dir())), trim_blocks=True,
                                      lstrip_blocks=True, keep_trailing_newline=True,
                                      undefined=jinja2.StrictUndefined, autoescape=False)
     environment.filters["rstrip"] = lambda text: str(text).rstrip()
@@ -58,6 +59,22 @@ def _check_identifier(sd: StationDerivation) -> None:
                            "use letters, digits and underscores, starting with a letter")
 
 
+def generator_hash() -> str:
+    """SHA-256 of what besides the sources makes the generated files: fixturegen's version and its
+    templates. In every file's header, so that `check` sees a new version or an edited template."""
+    import hashlib
+
+    return hashlib.sha256(f"fixturegen {__version__}\ntemplates {resources.templates_hash()}\n".encode()).hexdigest()
+
+
+def freshness_hash(sd: StationDerivation) -> str:
+    """SHA-256 of everything a station's generated files are made from: its YAML sources, the templates
+    and the fixturegen version (the key of the in-memory numpy functions' cache, reference.py)."""
+    import hashlib
+
+    return hashlib.sha256(f"{sd.station.source_hash()} {generator_hash()}".encode()).hexdigest()
+
+
 def station_context(sd: StationDerivation) -> dict:
     """Everything the templates see for one station (backends add their printed bodies)."""
     _check_identifier(sd)
@@ -68,6 +85,7 @@ def station_context(sd: StationDerivation) -> dict:
         functions.append({"spec": spec, "model": lower(spec), "full_name": full, "FULL_NAME": full.upper()})
     info = {
         "version": __version__, "station": name, "source_hash": sd.station.source_hash(),
+        "generator_hash": generator_hash(),
         "sources": _source_names(sd),
         "closed_forms": [("C_B^X", str(sd.fixture.simple["C_B_X"])), ("C_N^X", str(sd.simple["C_N_X"]))],
         "omega": digits17(OMEGA), "functions": functions,
@@ -90,6 +108,7 @@ def _metadata(context: dict) -> str:
     info = context["info"]
     data = {
         "station": context["station"], "fixturegen_version": info["version"], "source_hash": info["source_hash"],
+        "generator_hash": info["generator_hash"],
         "sources": info["sources"], "closed_forms": dict(info["closed_forms"]),
         "layout": "matrices row-major; deviations in the order listed",
         "functions": [{"name": f["full_name"], "summary": f["spec"].summary,
@@ -125,22 +144,44 @@ def render_station(sd: StationDerivation, plans: Sequence = ()) -> dict[str, byt
     return dict(sorted(files.items()))
 
 
-def resolve_stations(names: list, root: str | Path = "fixtures") -> list[Path]:
-    """Station files from paths or station names (looked up below `root`); all of them if none."""
-    available = find_stations(root)
+def numpy_module_source(sd: StationDerivation) -> str:
+    """The text of the station's generated numpy module (`python/<station>.py`), rendered in memory:
+    what simulate and calibrate evaluate (reference.py), whether or not generated/ exists."""
+    environment = _environment()
+    context = station_context(sd)
+    files = PythonBackend().files(context, lambda template, ctx, **extra:
+                                  environment.get_template(template).render(**ctx, **extra))
+    return files[f"{PythonBackend.folder}/{sd.station.name}.py"]
+
+
+def resolve_stations(names: list, root: str | Path | None) -> list[Path]:
+    """Station files from paths or station names (looked up below `root`); every station below `root`
+    if none is named. Looking a name up loads the other stations; one that does not load is passed over,
+    so a broken file does not stop work on an unrelated station."""
     if not names:
-        return available
+        return find_stations(root)
     found = []
     for name in names:
         path = Path(name)
         if path.is_file():
             found.append(path)
             continue
-        matches = [p for p in available if load_station(p).name == str(name)]
-        if not matches:
-            raise FixtureError(Location(str(name)), f"no station file or station named {str(name)!r}",
-                               f"give a station file or one of: {', '.join(load_station(p).name for p in available)}")
-        found.extend(matches)
+        if path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
+            raise FixtureError(Location(str(name)), "file not found", "give an existing station file or a station name")
+        if root is None:
+            raise FixtureError(Location(str(name)), f"no station file {str(name)!r}",
+                               "give a station file path: outside a workspace, names cannot be looked up")
+        available, broken = {}, []
+        for candidate in find_stations(root):
+            try:
+                available.setdefault(load_station(candidate).name, []).append(candidate)
+            except FixtureError as error:
+                broken.append(error)
+        if str(name) not in available:
+            unread = f"; {len(broken)} station file(s) do not load, e.g. {broken[0].format()}" if broken else ""
+            raise FixtureError(Location(str(name)), f"no station file or station named {str(name)!r} below {root}"
+                               + unread, f"give a station file or one of: {', '.join(sorted(available)) or '(none)'}")
+        found.extend(available[str(name)])
     return found
 
 
@@ -184,15 +225,17 @@ def write_station(out_dir: Path, station: str, files: dict[str, bytes]) -> None:
         shutil.rmtree(previous)
 
 
-def generate(stations: list[Path], out_dir: Path, plans_root: str | Path | None = "fixtures") -> list[tuple[str, int]]:
+def generate(stations: list[Path], out_dir: Path, plans_root: str | Path | None = None,
+             skipped: list | None = None) -> list[tuple[str, int]]:
     """Render every station first (nothing is written if any fails), then write each one.
 
-    With `plans_root`, every plan below it that names a station gets its calibrator too."""
+    With `plans_root`, every plan below it that names a station gets its calibrator too; with a
+    `skipped` list, plans that do not load are collected there instead of stopping the run."""
     rendered = []
     for path in stations:
         station = load_station(path)
         sd = derive_station(station)
-        plans = plans_of(station, plans_root) if plans_root is not None else []
+        plans = plans_of(station, plans_root, skipped) if plans_root is not None else []
         rendered.append((sd.station.name, render_station(sd, plans)))
     for name, files in rendered:
         write_station(Path(out_dir), name, files)
@@ -266,13 +309,13 @@ def check_station(sd: StationDerivation, out_dir: Path, points: int = 100, plans
     return result
 
 
-def check(stations: list[Path], out_dir: Path, points: int = 100,
-          plans_root: str | Path | None = "fixtures") -> tuple[bool, list[str]]:
+def check(stations: list[Path], out_dir: Path, points: int = 100, plans_root: str | Path | None = None,
+          skipped: list | None = None) -> tuple[bool, list[str]]:
     """Check every station (and the calibrators of its plans below `plans_root`)."""
     lines, ok = [], True
     for path in stations:
         station = load_station(path)
-        plans = plans_of(station, plans_root) if plans_root is not None else []
+        plans = plans_of(station, plans_root, skipped) if plans_root is not None else []
         result = check_station(derive_station(station), out_dir, points, plans)
         ok &= result.ok
         lines.append(result.text())

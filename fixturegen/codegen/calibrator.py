@@ -39,23 +39,28 @@ def literal(value: float) -> str:
     return text if any(c in text for c in ".eE") else text + ".0"
 
 
-def find_plans(root: str | Path = "fixtures") -> list[Path]:
+def find_plans(root: str | Path) -> list[Path]:
     """Every plan file below `root`, sorted by path (deterministic)."""
-    import re
+    from ..workspace import documents_below
 
-    found = []
-    for path in sorted(Path(root).rglob("*.yaml")):
-        if re.search(r"^kind:\s*plan\s*$", path.read_text(encoding="utf-8"), re.MULTILINE):
-            found.append(path)
-    return found
+    return documents_below(Path(root), ("plan",))
 
 
-def plans_of(station, root: str | Path = "fixtures") -> list[Plan]:
-    """The plans below `root` that name `station` (the same station file), sorted by plan name."""
+def plans_of(station, root: str | Path, skipped: list | None = None) -> list[Plan]:
+    """The plans below `root` that name `station` (the same station file), sorted by plan name.
+
+    With a `skipped` list, a plan that does not load is appended to it as its FixtureError instead of
+    raising: a broken plan of another station must not stop work on this one."""
     target = Path(station.path).resolve()
     plans = []
     for path in find_plans(root):
-        plan = load_plan(path)
+        try:
+            plan = load_plan(path)
+        except FixtureError as error:
+            if skipped is None:
+                raise
+            skipped.append(error)
+            continue
         if Path(plan.station.path).resolve() == target:
             plans.append(plan)
     names = [p.name for p in plans]
