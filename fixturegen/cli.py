@@ -12,34 +12,25 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-import sympy as sp
-
 from . import __version__
 from .errors import FixtureError, Location
-from .symbols import G
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _parse_sets(items: list[str] | None, symbols: dict[str, sp.Symbol]) -> dict[sp.Symbol, sp.Expr]:
-    """`--set NAME=VALUE` pairs, VALUE an angle with a unit (`index=30deg`, `alpha2=-0.268deg`)."""
-    from .expr import parse_angle
+def _workspace(args):
+    """The workspace of `--workspace DIR`, else the one that holds the current folder, else None."""
+    from .workspace import find_workspace, load_workspace
 
-    values = {}
-    for item in items or []:
-        name, sep, text = item.partition("=")
-        where = Location("--set", 0, 0, name)
-        if not sep:
-            raise FixtureError(where, f"{item!r} is not NAME=VALUE", "e.g. --set index=30deg")
-        if name not in symbols:
-            raise FixtureError(where, f"unknown name {name!r}", f"valid here: {', '.join(symbols)}")
-        values[symbols[name]] = parse_angle(text, {}, where)
-    return values
+    return load_workspace(args.workspace) if args.workspace else find_workspace()
 
 
-def _floats(matrix: sp.Matrix) -> list:
-    return np.array(matrix.evalf(20), dtype=float).tolist()
+def _outside_workspace(what: str) -> FixtureError:
+    from .workspace import FILENAME
+
+    return FixtureError(Location(str(Path.cwd())), f"{what}: not inside a workspace (no {FILENAME} in this "
+                        "folder or any folder above it)", "run it inside a workspace, give --workspace DIR, or "
+                        "name the files; `fixturegen init DIR` makes a workspace")
 
 
 def cmd_verify(args) -> int:
@@ -47,47 +38,35 @@ def cmd_verify(args) -> int:
     from .model import load
     from .verify import verify
 
-    failed = False
-    for path in args.paths:
-        report = verify(derive(load(path)), points=args.points)
+    paths, every = args.paths, not args.paths
+    if every:  # the whole workspace; a broken file is reported and the others are still verified
+        workspace = _workspace(args)
+        if workspace is None:
+            raise _outside_workspace("verify with no files verifies every file of a workspace")
+        paths = workspace.documents("turntable", "fixture", "station")
+        if not paths:
+            raise FixtureError(Location(str(workspace.fixtures)), "no turntable, fixture or station files below "
+                               "this folder (YAML files with `kind: turntable`, `fixture` or `station`)",
+                               "add one, or name the files to verify")
+    failed = bad = False
+    for path in paths:
+        try:
+            report = verify(derive(load(path)), points=args.points)
+        except FixtureError as error:
+            if not every:
+                raise
+            print(f"fixturegen: {error.format()}", file=sys.stderr)
+            bad = True
+            continue
         print(report.text())
         failed |= not report.holds
-    return EXIT_FAIL if failed else EXIT_OK
+    return EXIT_BAD_INPUT if bad else EXIT_FAIL if failed else EXIT_OK
 
 
 def cmd_eval(args) -> int:
-    from .derive import derive
-    from .metrics import matrix_metrics
-    from .model import load
+    from .evaluate import evaluate_file
 
-    document = load(args.path)
-    derivation = derive(document)
-    station = document if document.kind == "station" else None
-    fixture = station.fixture if station else document
-    if station:
-        symbols = station.symbols()
-        values = derivation.nominal_values()
-        required = ["tilt", "index"]
-    else:
-        symbols = fixture.symbols()
-        values = fixture.measured()
-        required = ["index"]
-    values.update(_parse_sets(args.set, symbols))
-    missing = [name for name in required if symbols[name] not in values]
-    if missing:
-        raise FixtureError(Location("--set"), f"test variable(s) {', '.join(missing)} not set",
-                           "give them with units, e.g. " + " ".join(f"--set {m}=0deg" for m in missing))
-    fd = derivation.fixture if station else derivation
-    out = {"file": str(args.path), "inputs_rad": {s.name: float(v) for s, v in values.items()
-                                                  if isinstance(s, sp.Symbol)}}
-    for name in ("C_T_B", "C_T_X", "C_B_X"):
-        out[name] = _floats(getattr(fd, name).subs(values))
-    out["metrics"] = matrix_metrics(out["C_B_X"])
-    if station:
-        out["C_N_X"] = _floats(derivation.C_N_X.subs(values))
-        out["f_B"] = [float(v) for v in derivation.f_B.subs(values).evalf(20)]
-        out["w_B"] = [float(v) for v in derivation.w_B.subs(values).evalf(20)]
-        out["g"] = float(values[G])
+    out = evaluate_file(args.path, args.set or [])
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -128,79 +107,62 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_calibrate(args) -> int:
-    """Calibrate from a plan and a recording: references with the fixture's measured deviations
-    (compensated) or with none (`--no-compensation`); the other variant is run too, for the
-    paper's Table 1 comparison in the report."""
-    from .calibrate import CalibrationModel, calibrate
-    from .identifiability import PlanFunctions, analyse, bins_from_segments
+    """Calibrate from a plan and a recording (fixturegen.calibration_run.calibrate_plan)."""
+    from .calibrate import CalibrationModel
+    from .calibration_run import calibrate_plan, write_outputs
     from .plan import load_plan
     from .recording import read_recording
-    from .report import file_hash, summary_text, write_calibration_json, write_report
-    from .segments import reference_models
-    from .segments import segments as cut_segments
+    from .report import summary_text
 
     plan = load_plan(args.plan)
     recording = read_recording(args.recording, plan=plan)
-    station = plan.station
     model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
-    compensation = not args.no_compensation
-    runs = {}
-    for compensated in (compensation, not compensation):  # the other variant only for the Table 1 comparison
-        reference = reference_models(plan, "measured" if compensated else "zero")
-        tests = cut_segments(plan, recording, reference)
-        runs[compensated] = (tests, calibrate(tests, model, progress=args.progress))
-    tests, result = runs[compensation]
-    hashes = {"station": station.source_hash(), "plan": file_hash(args.plan), "recording": file_hash(args.recording)}
-    identifiability = joint = None
-    if all(t.tilt is not None and t.index is not None for t in tests):
-        functions = PlanFunctions.from_plan(plan)  # every mounting the plan's tests use, one parameter vector
-        identifiability = analyse(functions, bins_from_segments(tests), model, _noise_of(result),
-                                  functions.parameters(compensated=compensation))
-        if args.estimate_deviations:
-            joint = _joint_estimate(args, tests, functions, identifiability, model, result)
-    elif args.estimate_deviations:
-        raise FixtureError(Location(args.recording), "--estimate-deviations needs the table angles per sample",
-                           "segments with `tilt` and `index` arrays")
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_calibration_json(args.out / "calibration.json", result, hashes, compensation, joint)
-    report = write_report(args.out, result, hashes, compensation, comparison=runs[not compensation][1],
-                          identifiability=identifiability, joint=joint, title=f"Calibration: {station.name}")
-    print(summary_text(result))
-    print(f"wrote {args.out / 'calibration.json'} and {report}")
+    run = calibrate_plan(plan, recording, model, compensation=not args.no_compensation,
+                         estimate_deviations=args.estimate_deviations,
+                         deviation_priors=not args.no_deviation_priors, progress=args.progress)
+    calibration, report = write_outputs(run, args.out, args.device_id)
+    print(summary_text(run.result))
+    print(f"wrote {calibration} and {report}")
     return EXIT_OK
 
 
-def _joint_estimate(args, tests, functions, identifiability, model, result):
-    """--estimate-deviations: deviations and azimuth with the sensor coefficients, by Gauss-Newton.
-    With --no-deviation-priors the deviations come from the data alone, which needs them observable."""
-    from .identifiability import estimate_jointly
+def _station_paths(args) -> tuple[list[Path], Path, Path | None]:
+    """(station files, output folder, folder of plans) of `generate` and `check`, from the command line
+    and the workspace: with no stations named, every station of the workspace's fixtures folder."""
+    from .codegen import resolve_stations
+    from .workspace import relative
 
-    priors = True
-    if args.no_deviation_priors:
-        hidden = [f.name for f in identifiability.findings[:-1] if not np.isfinite(f.joint_sigma)]
-        if hidden:
-            raise FixtureError(Location(args.plan), f"--no-deviation-priors: {', '.join(hidden)} cannot be "
-                               "estimated from this plan and model (see the identifiability report)",
-                               "keep the station's measurements as priors, or use a plan with mountings "
-                               "or a lower-triangular K that observes them")
-        priors = [functions.parameter_names[-1]]  # the azimuth keeps its measurement
-    return estimate_jointly(tests, functions, model, _noise_of(result), start=result, use_priors=priors)
+    workspace = _workspace(args)
+    out = args.out or (workspace.generated if workspace else None)
+    fixtures = args.fixtures or (workspace.fixtures if workspace else None)
+    if not args.stations and fixtures is None:
+        raise _outside_workspace(f"{args.command} with no stations works on every station of a workspace")
+    if out is None:
+        raise FixtureError(Location("--out"), "no output folder: not inside a workspace",
+                           "give --out DIR, or run inside a workspace (fixturegen.toml names its generated folder)")
+    stations = resolve_stations(args.stations, fixtures)
+    if not stations:
+        raise FixtureError(Location(str(fixtures)), "no station files below this folder (YAML files with "
+                           "`kind: station`)", "add a station file, or name one; `fixturegen init` writes examples")
+    return stations, relative(Path(out)), None if fixtures is None else relative(Path(fixtures))
 
 
-def _noise_of(result):
-    from .calibrate import NoiseDensities
-
-    return NoiseDensities(result.solutions["accelerometer"].noise_density, result.solutions["gyroscope"].noise_density)
+def _report_skipped(skipped: list) -> None:
+    for error in skipped:
+        print(f"fixturegen: plan not loaded, its calibrator is left out: {error.format()}", file=sys.stderr)
 
 
 def cmd_generate(args) -> int:
-    from .codegen import generate, resolve_stations
+    from .codegen import generate
     from .codegen.calibrator import find_plans, unsupported
     from .plan import load_plan
 
-    for name, count in generate(resolve_stations(args.stations, args.fixtures), args.out, args.fixtures):
-        print(f"{args.out / name}: {count} files")
-    for path in find_plans(args.fixtures):
+    stations, out, fixtures = _station_paths(args)
+    skipped = [] if args.stations else None  # named stations: a broken plan of another is passed over
+    for name, count in generate(stations, out, fixtures, skipped):
+        print(f"{out / name}: {count} files")
+    _report_skipped(skipped or [])
+    for path in find_plans(fixtures) if fixtures is not None and not skipped else []:
         reason = unsupported(load_plan(path))
         if reason:
             print(f"{path}: no calibrator generated: {reason}")
@@ -208,17 +170,38 @@ def cmd_generate(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .codegen import check, orphan_folders, resolve_stations
+    from .codegen import check, orphan_folders
     from .model import load_station
 
-    paths = resolve_stations(args.stations, args.fixtures)
-    ok, lines = check(paths, args.out, points=args.points, plans_root=args.fixtures)
+    stations, out, fixtures = _station_paths(args)
+    skipped = [] if args.stations else None
+    ok, lines = check(stations, out, points=args.points, plans_root=fixtures, skipped=skipped)
     print("\n".join(lines))
+    _report_skipped(skipped or [])
     if not args.stations:  # every station: a folder of none is stale too
-        for orphan in orphan_folders(args.out, [load_station(p).name for p in paths]):
-            print(f"{args.out / orphan}: STALE, no station generates it any more (remove it)")
+        for orphan in orphan_folders(out, [load_station(p).name for p in stations]):
+            print(f"{out / orphan}: STALE, no station generates it any more (remove it)")
             ok = False
     return EXIT_OK if ok else EXIT_FAIL
+
+
+def cmd_init(args) -> int:
+    from .workspace import init_workspace
+
+    written = init_workspace(args.dir, args.example)
+    print(f"wrote a fixturegen workspace to {args.dir} ({len(written)} files); next: cd {args.dir}, "
+          "read README.md, edit fixtures/, then `fixturegen verify`")
+    return EXIT_OK
+
+
+def cmd_apply(args) -> int:
+    from .apply import apply_file
+
+    applied = apply_file(args.calibration, args.recording, args.out)
+    excluded = sum(len(e.rows) for e in applied.exclusions)
+    print(f"wrote {args.out}: {applied.n} calibrated samples"
+          + (f" ({excluded} rows with non-finite values left out, as on reading)" if excluded else ""))
+    return EXIT_OK
 
 
 def cmd_paper(args) -> int:
@@ -235,10 +218,19 @@ def cmd_paper(args) -> int:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
+    parser.add_argument("--workspace", type=Path, metavar="DIR",
+                        help="the workspace's root folder (default: found from the current folder upwards)")
     sub = parser.add_subparsers(dest="command", required=True)
 
+    p = sub.add_parser("init", help="write a new workspace: fixturegen.toml, example fixtures, README, CI example")
+    p.add_argument("dir", type=Path, metavar="DIR", help="a new or empty folder")
+    p.add_argument("--example", choices=["flat", "special45", "all"], default="all",
+                   help="which shipped example station(s) to start from (default all)")
+    p.set_defaults(func=cmd_init)
+
     p = sub.add_parser("verify", help="derive and verify turntable, fixture or station files")
-    p.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="turntable, fixture or station file")
+    p.add_argument("paths", nargs="*", type=Path, metavar="PATH",
+                   help="turntable, fixture or station file (default: every one of the workspace)")
     p.add_argument("--points", type=int, default=100, help="random points of the numeric checks (default 100)")
     p.set_defaults(func=cmd_verify)
 
@@ -287,7 +279,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--G", action="store_true", help="estimate the gyro g-sensitivity")
     p.add_argument("--progress", action="store_true", default=None,
                    help="progress bar over the tests (default: on a terminal, for long recordings)")
+    p.add_argument("--device-id", metavar="ID", help="serial number of the INS, written into calibration.json")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("apply", help="calibrated outputs of a recording, by the inverse of the error model")
+    p.add_argument("calibration", type=Path, metavar="CALIBRATION.json")
+    p.add_argument("recording", type=Path, metavar="RECORDING", help=".csv or .npz")
+    p.add_argument("--out", type=Path, required=True, help="output recording, .csv or .npz (same columns)")
+    p.set_defaults(func=cmd_apply)
 
     p = sub.add_parser("paper", help="regenerate the paper's evaluation: report.md and figures")
     p.add_argument("--out", type=Path, required=True, help="output directory (replaced atomically)")
@@ -298,10 +297,11 @@ def _parser() -> argparse.ArgumentParser:
     for name, text in (("generate", "generate C, numpy and CasADi code of stations into --out"),
                        ("check", "re-derive, re-verify and regenerate in memory; compare with --out")):
         p = sub.add_parser(name, help=text)
-        p.add_argument("stations", nargs="*", metavar="STATION", help="station files or names (default: all)")
-        p.add_argument("--out", type=Path, default=Path("generated"), help="output folder (default generated/)")
-        p.add_argument("--fixtures", type=Path, default=Path("fixtures"),
-                       help="where to find stations and plans (default fixtures/)")
+        p.add_argument("stations", nargs="*", metavar="STATION",
+                       help="station files or names (default: every station of the workspace)")
+        p.add_argument("--out", type=Path, help="output folder (default: the workspace's generated folder)")
+        p.add_argument("--fixtures", type=Path,
+                       help="where to find stations and plans (default: the workspace's fixtures folder)")
         if name == "check":
             p.add_argument("--points", type=int, default=100, help="random points of the numeric checks")
         p.set_defaults(func=cmd_generate if name == "generate" else cmd_check)

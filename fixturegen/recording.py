@@ -256,6 +256,12 @@ def _read_npz(path: Path) -> _Table:
             data = {name: np.asarray(archive[name]) for name in archive.files}
     except (ValueError, OSError) as exc:
         raise FixtureError(Location(path), f"cannot read {path}: {exc}", "give an .npz written by numpy") from None
+    return _table_from_arrays(path, data)
+
+
+def _table_from_arrays(path: Path, data: Mapping[str, np.ndarray]) -> _Table:
+    """A table of named 1-D columns (an NPZ's, or a caller's arrays), checked for shape."""
+    data = {name: np.asarray(array) for name, array in data.items()}
     for name, array in data.items():
         if array.ndim != 1:
             raise FixtureError(Location(path, 0, 0, name), f"array of shape {array.shape}, expected 1-D",
@@ -427,6 +433,18 @@ def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] 
     if not path.exists():
         raise FixtureError(Location(path), f"file not found: {path}", "give a .csv or .npz recording")
     table = _read_npz(path) if path.suffix.lower() == ".npz" else _read_csv(path)
+    return _checked_recording(table, plan, saturation, flatline_samples)
+
+
+def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None, saturation: Mapping[str, float] | None = None,
+                          flatline_samples: int = FLATLINE_SAMPLES, name: str = "<arrays>") -> Recording:
+    """A Recording from 1-D numpy arrays named as the file columns (`time_s`, `test_id`, `acc_x`, ...,
+    module docstring), with every check of `read_recording`; errors name `name` and the column."""
+    return _checked_recording(_table_from_arrays(Path(name), columns), plan, saturation, flatline_samples)
+
+
+def _checked_recording(table: _Table, plan, saturation, flatline_samples: int) -> Recording:
+    path = table.path
     columns, is_increment, has_encoders = _check_columns(table)
     time, test_id, dt = _check_time_and_tests(table, plan)
     sensor_names = columns["acc"] + columns["gyr"]
@@ -496,4 +514,5 @@ def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
         np.savez(handle, **arrays)
 
 
-__all__ = ["Recording", "Exclusion", "read_recording", "write_recording", "atomic_write", "ALL_COLUMNS"]
+__all__ = ["Recording", "Exclusion", "read_recording", "recording_from_arrays", "write_recording", "atomic_write",
+           "ALL_COLUMNS"]

@@ -12,7 +12,13 @@ calibration.json, schema `fixturegen.calibration/1` (docs/calibration.md)::
      "hashes": {"station": sha256, "plan": sha256, "recording": sha256},
      "residuals": [{"test_id", "type", "axis", "n", "accelerometer_mean": [3], "gyroscope_mean": [3],
                     "accelerometer_rms": [3], "gyroscope_rms": [3]}],
-     "joint": {...}?}                      # only with --estimate-deviations
+     "joint": {...}?,                      # only with --estimate-deviations
+     "station": name, "plan": name, "fixturegen_version": "0.1.0",
+     "created": "2026-12-16T05:24:00Z",    # UTC; SOURCE_DATE_EPOCH when set (reproducible outputs)
+     "device_id": "SN-0042" | null}        # calibrate --device-id
+
+Its JSON Schema ships in the package (fixturegen/schema/calibration.json); every written file is
+validated against it.
 
 Unestimated entries (the upper triangle of a 6-term K) are 0 with sigma 0. `ImuModel.from_dict` reads the
 file directly.
@@ -41,11 +47,46 @@ UNITS = {
 }
 
 
+def provenance(station: str, plan: str, device_id: str | None = None) -> dict:
+    """Where a calibration comes from: names, fixturegen's version, the creation time (UTC, seconds;
+    from SOURCE_DATE_EPOCH when set, so that a rerun gives a byte-identical file) and the device id."""
+    import datetime
+    import os
+
+    from . import __version__
+
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    moment = (datetime.datetime.fromtimestamp(int(epoch), datetime.timezone.utc) if epoch.isdigit()
+              else datetime.datetime.now(datetime.timezone.utc))
+    return {"station": station, "plan": plan, "fixturegen_version": __version__,
+            "created": moment.replace(microsecond=0).strftime("%Y-%m-%dT%H:%M:%SZ"), "device_id": device_id}
+
+
+_K_WORDS = {"full": "full 9-term K (scale factors and misalignments)", "lower": "6-term lower-triangular K",
+            "symmetric": "symmetric 6-term K", "scale": "scale factors only (diagonal K)", "none": None}
+_G_WORDS = {True: "g-sensitivity G (9 terms)", "full": "g-sensitivity G (9 terms)",
+            "diagonal": "diagonal g-sensitivity G", False: None, "none": None}
+
+
+def model_in_words(model: dict) -> str:
+    """The error model of `CalibrationModel.to_dict()` as an engineer reads it."""
+    def triad(k_form, extra) -> str:
+        parts = ["bias"] + [w for w in (_K_WORDS.get(k_form, f"K ({k_form})"), extra) if w]
+        return " + ".join(parts)
+
+    k2 = "quadratic K2 (f*f)" if model.get("accelerometer_K2") else None
+    g = _G_WORDS.get(model.get("gyroscope_G"), f"G ({model.get('gyroscope_G')})")
+    return (f"accelerometer: {triad(model.get('accelerometer_K'), k2)}; "
+            f"gyroscope: {triad(model.get('gyroscope_K'), g)}")
+
+
 def calibration_document(result: CalibrationResult, hashes: dict[str, str], compensation: bool,
-                         joint=None) -> dict:
+                         joint=None, origin: dict | None = None) -> dict:
+    """The calibration.json document; `origin` is `provenance(...)` (station, plan, version, created, device)."""
     values = result.imu_model().to_dict()
     sigmas = result.sigma_model()
-    document = {"schema": SCHEMA, "units": UNITS, "model": result.model.to_dict(), "compensation": compensation}
+    document = {"schema": SCHEMA, **(origin or provenance("", "")), "units": UNITS,
+                "model": result.model.to_dict(), "compensation": compensation}
     for triad in TRIADS:
         solution = result.solutions[triad]
         document[triad] = {**values[triad], "sigma": sigmas[triad], "noise_density": solution.noise_density.tolist(),
@@ -69,11 +110,26 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
 
 
 def write_calibration_json(path: str | Path, result: CalibrationResult, hashes: dict[str, str], compensation: bool,
-                           joint=None) -> dict:
-    document = calibration_document(result, hashes, compensation, joint)
+                           joint=None, origin: dict | None = None) -> dict:
+    """Write calibration.json atomically, after checking it against its shipped JSON Schema."""
+    document = calibration_document(result, hashes, compensation, joint, origin)
+    validate_calibration(document)
     text = json.dumps(document, indent=2) + "\n"
     atomic_write(path, lambda temporary: temporary.write_text(text))
     return document
+
+
+def calibration_schema() -> dict:
+    from . import resources
+
+    return json.loads((resources.schema_dir() / "calibration.json").read_text(encoding="utf-8"))
+
+
+def validate_calibration(document: dict) -> None:
+    """Raise jsonschema.ValidationError when `document` is not a calibration.json of this schema."""
+    import jsonschema
+
+    jsonschema.Draft202012Validator(calibration_schema()).validate(document)
 
 
 # --- engineering units ---------------------------------------------------------------------------
@@ -190,7 +246,7 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
     rms = result.residual_rms()
     lines = [f"# {title}", "",
              f"References {'with' if compensation else 'without'} the fixture's measured deviations. "
-             f"Model: {result.model.to_dict()}.", "",
+             f"Model: {model_in_words(result.model.to_dict())}.", "",
              "Inputs: " + ", ".join(f"{k} `{v[:16]}...`" for k, v in hashes.items()), "",
              "## Coefficients", "", coefficient_table(result), "",
              "Noise densities behind the weights ("
