@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: setup demo test check clean
+.PHONY: setup demo test quick check clean
 
 $(BIN)/fixturegen: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -11,13 +11,22 @@ $(BIN)/fixturegen: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-setup: $(BIN)/fixturegen
+# pyproject.toml's dependencies changed since the venv was made: install them (e.g. after a pull).
+$(VENV)/.deps: pyproject.toml setup.py | $(BIN)/fixturegen
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+setup: $(BIN)/fixturegen $(VENV)/.deps
 
 demo: setup
 	bash examples/demo.sh $(BIN)
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The edit-test loop: everything but the tests marked slow (Monte Carlo, the paper run, the installed wheel).
+quick: setup
+	$(BIN)/python -m pytest -q -m "not slow"
 
 check: setup
 	$(BIN)/fixturegen check

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from fixturegen.cli import main
+from fixturegen.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 STATIONS = ROOT / "fixtures" / "stations"
@@ -107,8 +107,8 @@ UPDATE_GOLDEN = os.environ.get("FIXTUREGEN_UPDATE_GOLDEN") == "1"
 
 @pytest.fixture(scope="session")
 def derivations():
-    from fixturegen.derive import derive_station
-    from fixturegen.model import load_station
+    from fixturegen.derivation.derive import derive_station
+    from fixturegen.model.documents import load_station
 
     return {name: derive_station(load_station(ROOT / "fixtures" / "stations" / f"{name}.yaml")) for name in STATION_NAMES}
 
@@ -147,6 +147,13 @@ def c_libraries(rendered, tmp_path_factory):
     return libraries
 
 
-def require_tool(tool: str, package: str):
+def require_tool(tool: str, package: str, header: str | None = None):
+    """Skip, saying what to install, when `tool` is missing, or when it cannot compile a file that
+    includes `header` (a cross compiler without its C library: gcc-arm-none-eabi without newlib)."""
     if shutil.which(tool) is None:
         pytest.skip(f"{tool} not installed (Debian package {package})")
+    if header is not None:
+        probe = subprocess.run([tool, "-x", "c", "-fsyntax-only", "-"], input=f"#include <{header}>\n",
+                               capture_output=True, text=True)
+        if probe.returncode != 0:
+            pytest.skip(f"{tool} cannot include <{header}> (Debian package {package})")

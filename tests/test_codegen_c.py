@@ -124,7 +124,7 @@ def test_one_sincos_per_distinct_angle(rendered, derivations, tmp_path, station)
 
 @pytest.mark.parametrize("station", STATION_NAMES)
 def test_cortex_m4_builds_and_text_sizes(rendered, derivations, tmp_path, station):
-    require_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi and libnewlib-arm-none-eabi")
+    require_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi and libnewlib-arm-none-eabi", header="math.h")
     out, _ = rendered
     source = out / station / "c" / f"{station}.c"
     for defines in ([], ["-DFIXTUREGEN_FLOAT"]):
@@ -189,6 +189,7 @@ def test_sanitizers_with_random_nan_and_infinite_inputs(rendered, derivations, t
 MISRA_ACCEPTED = {"2.5", "20.10", "21.6"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("station", STATION_NAMES)
 def test_cppcheck_clean_and_misra_findings_are_the_documented_ones(rendered, station):
     require_tool("cppcheck", "cppcheck")

@@ -38,6 +38,7 @@ def test_repository_generated_folder_is_fresh(capsys, monkeypatch):
     assert cli.main(["check", "--points", "20"]) == 0, capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_check_reports_stale_missing_and_orphan_files(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     out = tmp_path / "generated"
@@ -63,8 +64,8 @@ def test_check_fails_when_a_property_fails(tmp_path, monkeypatch, capsys):
     path.write_text(path.read_text().replace("independent_of: [index, tilt]", "independent_of: [alpha]"))
     out = tmp_path / "generated"
     monkeypatch.chdir(tmp_path)
-    assert cli.main(["generate", "flat", "--out", str(out)]) == 0
-    assert cli.main(["check", "flat", "--points", "10", "--out", str(out)]) == 1
+    assert cli.main(["generate", "flat", "--fixtures", "fixtures", "--out", str(out)]) == 0
+    assert cli.main(["check", "flat", "--fixtures", "fixtures", "--points", "10", "--out", str(out)]) == 1
     assert "flat: a property FAILS" in capsys.readouterr().out
 
 
@@ -91,6 +92,7 @@ def test_interrupted_generate_leaves_previous_files_intact(tmp_path, derivations
     assert sorted(p.name for p in tmp_path.iterdir()) == ["flat"]
 
 
+@pytest.mark.slow
 def test_output_is_byte_identical_under_another_hash_seed_and_folder(tmp_path):
     """Sets and dicts iterate differently under another PYTHONHASHSEED; paths differ by folder."""
     copy = tmp_path / "elsewhere"

@@ -11,12 +11,12 @@ import json
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import TRIADS, CalibrationModel, NoiseDensities, parameter_vector
-from fixturegen.cli import main
-from fixturegen.identifiability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, NoiseDensities, parameter_vector
+from fixturegen.cli.main import main
+from fixturegen.calibration.observability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
                                         estimate_jointly_from_bins, rotation_vector, skew)
-from fixturegen.plan import load_plan
-from fixturegen.simulate import gauss_markov, load_truth
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.simulate import gauss_markov, load_truth
 from fixturegen.units import ARCSEC, DEG
 
 from .synthetic import INDUSTRIAL_NOISE, typical_truth
@@ -138,15 +138,32 @@ def test_rank_and_null_space_follow_the_turn_axis(functions, bins, plan, turn):
         assert "No direction is unobservable" in text and "Mountings (2" in text
 
 
+def quoted_turn_sigmas() -> dict[tuple[str, int], list[float]]:
+    """The table of sigmas the shipped plan file quotes in its comments (arcsec), as a reader sees it:
+    '#   z 180 / 90   39   0.392 / 0.522   0.268 / 0.381' -> {('z', 180): [0.392, 0.268], ('z', 90): ...}."""
+    quoted = {}
+    for axis, rank, a2_180, a2_90, a3_180, a3_90 in re.findall(
+            r"^#\s+([xyz]) 180 / 90\s+(\d+)\s+([\d.]+) / ([\d.]+)\s+([\d.]+) / ([\d.]+)", PLAN.read_text(), re.M):
+        quoted[(axis, 180)] = [float(a2_180), float(a3_180)]
+        quoted[(axis, 90)] = [float(a2_90), float(a3_90)]
+    return quoted
+
+
 def test_shipped_turn_numbers(functions, bins):
-    """The numbers quoted in the plan file and docs/calibration.md (arcsec)."""
+    """The numbers the plan file quotes are what the analysis gives (the sigmas themselves are checked
+    against the Monte Carlo spread in test_joint_estimation_is_unbiased_with_the_predicted_spread)."""
+    quoted = quoted_turn_sigmas()
+    assert set(quoted) == {("y", 180), ("y", 90), ("z", 180), ("z", 90)}
     sigmas = {}
-    for turn in [("x", 180), ("y", 180), ("z", 180), ("z", 90)]:
+    for turn in [("x", 180), *quoted]:
         report = analyse(turned(functions, rotation(*turn)), bins, FULL, INDUSTRIAL_NOISE)
         sigmas[turn] = [f.joint_sigma / ARCSEC for f in report.findings[:2]]
-    np.testing.assert_allclose(sigmas[("z", 180)], [0.392, 0.268], rtol=0.01)
+    for turn, values in quoted.items():
+        np.testing.assert_allclose(sigmas[turn], values, rtol=0.01, err_msg=str(turn))
+    # A turn about y is a turn about z seen from the other plate (the plan's comment); a 90 deg turn moves
+    # the perpendicular part by sqrt 2 against 2 for 180 deg, so its sigmas are larger.
     np.testing.assert_allclose(sigmas[("y", 180)], sigmas[("z", 180)], rtol=0.01)
-    np.testing.assert_allclose(sigmas[("z", 90)], [0.522, 0.381], rtol=0.01)
+    assert all(n > h for n, h in zip(sigmas[("z", 90)], sigmas[("z", 180)]))
     assert sigmas[("x", 180)][1] == np.inf
     # The shipped plan is the z 180 deg turn.
     np.testing.assert_allclose(functions.rotations["turned"], rotation("z", 180), atol=1e-15)
@@ -165,6 +182,7 @@ def clean_bin_means(functions, bins, imu, parameters):
     return acc, gyr
 
 
+@pytest.mark.slow
 def test_joint_estimation_is_unbiased_with_the_predicted_spread(functions):
     """30 seeds of bin means with their exact white-noise distribution (N / sqrt(bin duration)); the fixture
     is 16 and 4 measurement sigmas from its station file, deviations estimated from the data alone."""
@@ -186,7 +204,9 @@ def test_joint_estimation_is_unbiased_with_the_predicted_spread(functions):
         coefficient_error = (joint.coefficients["accelerometer"] - parameter_vector(truth, FULL, "accelerometer"))
         assert np.all(np.abs(coefficient_error) < 5 * joint.coefficient_sigma["accelerometer"])
     errors, sigma = np.array(errors), np.mean(sigmas, axis=0)
-    np.testing.assert_allclose(sigma / ARCSEC, [0.392, 0.268], rtol=0.02)
+    # The joint estimate's own sigmas are the Cramer-Rao sigmas of the analysis of the same bins.
+    predicted = [f.joint_sigma for f in analyse(functions, bins, FULL, INDUSTRIAL_NOISE).findings[:2]]
+    np.testing.assert_allclose(sigma, predicted, rtol=0.02)
     mean, spread = errors.mean(0), errors.std(0, ddof=1)
     assert np.all(np.abs(mean) < 3 * sigma / np.sqrt(len(errors))), mean / sigma
     assert np.all(np.abs(spread / sigma - 1) < 0.3), spread / sigma
@@ -194,7 +214,7 @@ def test_joint_estimation_is_unbiased_with_the_predicted_spread(functions):
 
 def bin_instability(plan, bins, sensor, rng, step=0.25, transition=10.0):
     """Bin means (B, 3) of the truth's Gauss-Markov bias instability on the plan's timeline (tests in order,
-    `transition` s between them, as fixturegen.simulate runs it), sampled every `step` s: each bin averages the
+    `transition` s between them, as fixturegen.calibration.simulate runs it), sampled every `step` s: each bin averages the
     process over its own span of its test."""
     out = np.zeros((bins.test_id.size, 3))
     state = rng.standard_normal(3) * sensor.instability_sigma
@@ -212,6 +232,7 @@ def bin_instability(plan, bins, sensor, rng, step=0.25, transition=10.0):
     return out
 
 
+@pytest.mark.slow
 def test_joint_sigmas_include_the_scatter_of_bias_instability(functions):
     """The joint estimate's sigmas with bias instability (paper_special45's: 15 micro-g / 300 s, 0.2 deg/h / 600 s):
     bin means drawn with their white noise plus the Gauss-Markov process averaged over each bin, 12 seeds,
@@ -254,13 +275,15 @@ def test_joint_sigmas_include_the_scatter_of_bias_instability(functions):
             # accelerometers (by ~2), and the white-noise sigmas are overconfident by about as much.
             assert np.all(scales[:, 0] > 1.5), scales
             assert rms_white > 1.6 and rms_white > 1.5 * rms_scaled, (rms_white, rms_scaled)
-            assert "sigma scale 2." in joint.text() or "sigma scale 1." in joint.text()
+            quoted = [float(v) for v in re.findall(r"sigma scale (\d+\.\d+)", joint.text())]
+            assert quoted and all(1.5 < v < 3.0 for v in quoted), (quoted, joint.text())
             assert "include the scatter of the accelerometer" in joint.text()
         else:
             assert np.mean(np.all(scales == 1.0, axis=1)) >= 0.8, scales
             np.testing.assert_allclose(rms_white, rms_scaled, rtol=0.05)
 
 
+@pytest.mark.slow
 def test_cli_end_to_end_recovers_the_true_deviations(tmp_path, capsys):
     truth = load_truth(TRUTH)
     true = np.array([truth.deviations["alpha2"], truth.deviations["alpha3"]])

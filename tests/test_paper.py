@@ -6,8 +6,9 @@ import re
 import numpy as np
 import pytest
 
-from fixturegen import earth, paper
-from fixturegen.imu_model import DEG_PER_HOUR
+from fixturegen import earth
+from fixturegen.paper import run as paper
+from fixturegen.calibration.imu_model import DEG_PER_HOUR
 from fixturegen.units import ARCMIN
 
 
@@ -23,6 +24,7 @@ def written(results, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_cli_quick_report_builds(run_cli, tmp_path):
     status, out, _ = run_cli("paper", "--out", tmp_path / "r", "--quick", "--seed", "2")
     assert status == 0
@@ -33,6 +35,7 @@ def test_cli_quick_report_builds(run_cli, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["r"]  # no temporary folder left behind
 
 
+@pytest.mark.slow
 def test_report_has_every_section_seed_and_figure(written, results):
     text = (written / "report.md").read_text()
     for heading in ("Fig. 6", "Fig. 8", "Table 1", "Table 2", "Fig. 9", "Simulations and seeds"):
@@ -94,6 +97,7 @@ def test_failed_write_leaves_nothing(results, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_rewrite_replaces_an_existing_report(results, tmp_path):
     out = tmp_path / "report"
     out.mkdir()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fixturegen.errors import FixtureError
-from fixturegen.plan import load_plan
-from fixturegen.recording import atomic_write_all, read_recording, write_recording
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.recording import atomic_write_all, read_recording, write_recording
 
 HEADER = "time_s,test_id,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z"
 
@@ -68,7 +68,10 @@ def test_increments_become_rates_and_say_so(tmp_path):
     assert rec.from_increments and rec.has_encoders
     np.testing.assert_allclose(rec.acc[:, 0], -9.8, rtol=1e-12)
     np.testing.assert_allclose(rec.gyr[:, 1], 2e-7 / rec.dt, rtol=1e-12)
-    np.testing.assert_array_equal(rec.dv, rec.acc * 0 + rec.dv)  # raw increments kept
+    # The raw increments are kept as the file has them (the values written above, parsed back exactly).
+    np.testing.assert_array_equal(rec.dv[:, 0], np.full(30, -9.8 * dt))
+    np.testing.assert_array_equal(rec.dv[:, 2], [0.001 * k for k in range(30)])
+    np.testing.assert_array_equal(rec.dth[:, 0], [1e-7 * k for k in range(30)])
     assert "increments converted to rates by dividing by dt = 0.005 s" in rec.report()
     write_recording(tmp_path / "inc.npz", rec)
     back = read_recording(tmp_path / "inc.npz")
