@@ -3,7 +3,7 @@
     PYTHONPATH=. /work/main/.venv/bin/python benchmarks/bench_calibrate.py [--repeat 5] [--rate 720]
 
 The recording: the shipped plan standard_flat with its sample rate raised to `--rate` Hz (720 Hz:
-1,002,240 samples), simulated by `fixturegen.simulate` from fixtures/truth/industrial.yaml (rate
+1,002,240 samples), simulated by `fixturegen.calibration.simulate` from fixtures/truth/industrial.yaml (rate
 outputs, encoders), written by `recording.write_recording` (NPZ uncompressed, `np.savez`) and as CSV.
 The plan's calibrator is rendered exactly as `fixturegen generate` renders the shipped plans' ones.
 
@@ -41,12 +41,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import calibrator_driver as driver  # noqa: E402
-from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate, stacked_lstsq  # noqa: E402
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, stacked_lstsq  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
-from fixturegen.plan import load_plan  # noqa: E402
-from fixturegen.recording import read_recording, write_recording  # noqa: E402
-from fixturegen.segments import reference_models, segments  # noqa: E402
-from fixturegen.simulate import load_truth, simulate  # noqa: E402
+from fixturegen.model.plan import load_plan  # noqa: E402
+from fixturegen.calibration.recording import read_recording, write_recording  # noqa: E402
+from fixturegen.calibration.segments import reference_models, segments  # noqa: E402
+from fixturegen.calibration.simulate import load_truth, simulate  # noqa: E402
 
 MODEL = CalibrationModel(accelerometer_K2=True, gyroscope_G=True)
 
@@ -99,7 +99,7 @@ def main() -> None:
               f"simulated in {t_simulate:.1f} s; NPZ {npz.stat().st_size / 1e6:.0f} MB (np.savez, uncompressed), "
               f"CSV {csv.stat().st_size / 1e6:.0f} MB written in {t_write_csv:.1f} s")
 
-        sd = plan.derivation()
+        sd = derive_mounting(plan)
         write_station(tmp / "generated", sd.station.name, render_station(sd, [plan]))
         station_dir = tmp / "generated" / sd.station.name
         spec = importlib.util.spec_from_file_location(
@@ -198,8 +198,13 @@ def main() -> None:
 
 def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float, dict[str, float]]:
     """Median wall time of `fixturegen calibrate` (cli.main, this process) and of its parts."""
-    from fixturegen import calibrate as calibrate_module, cli, identifiability, plan as plan_module
-    from fixturegen import recording as recording_module, report, segments as segments_module
+    from fixturegen.calibration import estimator as calibrate_module
+    from fixturegen import cli
+    from fixturegen.calibration import observability as identifiability
+    from fixturegen.model import plan as plan_module
+    from fixturegen.calibration import recording as recording_module
+    from fixturegen.calibration import report
+    from fixturegen.calibration import segments as segments_module
 
     wrapped = {"load_plan (YAML)": (plan_module, "load_plan"), "read_recording": (recording_module, "read_recording"),
                "segments (both variants)": (segments_module, "segments"),

@@ -40,9 +40,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fixturegen.codegen import render_station  # noqa: E402
-from fixturegen.derive import derive_station  # noqa: E402
-from fixturegen.model import load_station  # noqa: E402
-from fixturegen.symbols import AZIMUTH, G, INDEX, LAT, TILT  # noqa: E402
+from fixturegen.derivation.derive import derive_station  # noqa: E402
+from fixturegen.model.documents import load_station  # noqa: E402
+from fixturegen.model.symbols import AZIMUTH, G, INDEX, LAT, TILT  # noqa: E402
 
 FLAGS = ["-O2"]
 STATION = ROOT / "fixtures" / "stations" / "special45.yaml"

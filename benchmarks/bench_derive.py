@@ -30,10 +30,10 @@ import sympy as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from fixturegen.chain import Rotation, elementary, simplify_chain  # noqa: E402
-from fixturegen.derive import derive  # noqa: E402
-from fixturegen.model import find_stations, load  # noqa: E402
-from fixturegen.verify import verify  # noqa: E402
+from fixturegen.derivation.chain import Rotation, elementary, simplify_chain  # noqa: E402
+from fixturegen.derivation.derive import derive  # noqa: E402
+from fixturegen.model.documents import find_stations, load  # noqa: E402
+from fixturegen.derivation.verify import verify  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 NOMINALS_DEG = [45, 90, -30, 60, 90, 15, -45, 120, 90, 30, -60, 75]

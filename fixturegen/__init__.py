@@ -19,7 +19,7 @@ _PUBLIC = {
     "load": "api", "derive": "api", "verify": "api", "evaluate": "api", "load_plan": "api", "load_truth": "api",
     "simulate": "api", "read_recording": "api", "recording_from_arrays": "api", "write_recording": "api",
     "calibrate": "api", "write_calibration": "api", "load_calibration": "api", "apply": "api",
-    "init_workspace": "api", "CalibrationModel": "calibrate", "ImuModel": "imu_model",
+    "init_workspace": "api", "CalibrationModel": "calibration.estimator", "ImuModel": "calibration.imu_model",
     "FixtureError": "errors",
 }
 

@@ -16,7 +16,7 @@ PathLike = str | Path
 
 def load(path: PathLike):
     """Load and check a turntable, fixture or station file (its references too)."""
-    from .model import load as load_document
+    from .model.documents import load as load_document
 
     return load_document(path)
 
@@ -24,7 +24,7 @@ def load(path: PathLike):
 def derive(document):
     """Closed-form matrices of a fixture, turntable or station (document or path): C_T_B, C_B_X, C_N_X,
     f_B, w_B, ... as SymPy expressions."""
-    from .derive import derive as derive_document
+    from .derivation.derive import derive as derive_document
 
     return derive_document(load(document) if isinstance(document, (str, Path)) else document)
 
@@ -32,7 +32,7 @@ def derive(document):
 def verify(document, points: int = 100):
     """Derive and verify: proper rotation, identity at zero deviations, the file's invariants.
     `report.holds` says whether all hold; `report.text()` lists each property."""
-    from .verify import verify as verify_derivation
+    from .derivation.verify import verify as verify_derivation
 
     return verify_derivation(derive(document), points=points)
 
@@ -40,26 +40,28 @@ def verify(document, points: int = 100):
 def evaluate(document, **inputs) -> dict:
     """Matrices, correction metrics and (for a station) f_B, w_B at the measured deviations, with
     keyword inputs overriding: radians as numbers, or texts with a unit, e.g. tilt="90 deg", index=0.0."""
-    from .evaluate import evaluate as evaluate_document
+    from .derivation.evaluate import evaluate as evaluate_document
 
     return evaluate_document(load(document) if isinstance(document, (str, Path)) else document, inputs)
 
 
 def load_plan(path: PathLike):
-    from .plan import load_plan as load
+    """Load and check a test plan (its station and mountings too)."""
+    from .model.plan import load_plan as load
 
     return load(path)
 
 
 def load_truth(path: PathLike):
-    from .simulate import load_truth as load
+    """Load and check a truth file: the simulated INS's error model, deviations and table noise."""
+    from .calibration.simulate import load_truth as load
 
     return load(path)
 
 
 def simulate(plan, truth, seed: int = 0):
     """A simulated recording of `plan` (Plan or path) for the INS and deviations of `truth` (Truth or path)."""
-    from .simulate import simulate as simulate_plan
+    from .calibration.simulate import simulate as simulate_plan
 
     plan = load_plan(plan) if isinstance(plan, (str, Path)) else plan
     truth = load_truth(truth) if isinstance(truth, (str, Path)) else truth
@@ -68,7 +70,7 @@ def simulate(plan, truth, seed: int = 0):
 
 def read_recording(path: PathLike, plan=None):
     """Read and check a CSV or NPZ recording (with a plan: its tests and sample rate too)."""
-    from .recording import read_recording as read
+    from .calibration.recording import read_recording as read
 
     return read(path, plan=load_plan(plan) if isinstance(plan, (str, Path)) else plan)
 
@@ -76,14 +78,14 @@ def read_recording(path: PathLike, plan=None):
 def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None):
     """A recording from numpy arrays named as the file columns (time_s, test_id, acc_x, ..., gyr_z), with
     every check of read_recording."""
-    from .recording import recording_from_arrays as from_arrays
+    from .calibration.recording import recording_from_arrays as from_arrays
 
     return from_arrays(columns, plan=load_plan(plan) if isinstance(plan, (str, Path)) else plan)
 
 
 def write_recording(path: PathLike, recording) -> None:
     """Write a recording as CSV or NPZ (by suffix), atomically."""
-    from .recording import write_recording as write
+    from .calibration.recording import write_recording as write
 
     write(path, recording)
 
@@ -92,7 +94,7 @@ def calibrate(plan, recording, model=None, compensation: bool = True, estimate_d
     """Estimate the INS error model from a recording of `plan`: a CalibrationRun with `.result`
     (coefficients, sigmas, residuals), `.comparison` (the other compensation variant),
     `.identifiability` and `.joint`. `model` is a CalibrationModel (default: full K, no K2, no G)."""
-    from .calibration_run import calibrate_plan
+    from .calibration.run import calibrate_plan
 
     plan = load_plan(plan) if isinstance(plan, (str, Path)) else plan
     recording = read_recording(recording, plan) if isinstance(recording, (str, Path)) else recording
@@ -101,14 +103,14 @@ def calibrate(plan, recording, model=None, compensation: bool = True, estimate_d
 
 def write_calibration(run, out: PathLike, device_id: str | None = None) -> Path:
     """Write calibration.json (with provenance, validated against its schema) and report.md into `out`."""
-    from .calibration_run import write_outputs
+    from .calibration.run import write_outputs
 
     return write_outputs(run, out, device_id)[0]
 
 
 def load_calibration(path: PathLike):
     """Read and check a calibration.json: `.model` is the ImuModel, `.document` the whole file."""
-    from .apply import load_calibration as load
+    from .calibration.apply import load_calibration as load
 
     return load(path)
 
@@ -116,7 +118,7 @@ def load_calibration(path: PathLike):
 def apply(calibration, recording):
     """Calibrated outputs: `recording` (Recording or path) with acc and gyr through the inverse error
     model of `calibration` (calibration.json path, Calibration or ImuModel)."""
-    from .apply import apply_calibration
+    from .calibration.apply import apply_calibration
 
     calibration = load_calibration(calibration) if isinstance(calibration, (str, Path)) else calibration
     recording = read_recording(recording) if isinstance(recording, (str, Path)) else recording

@@ -19,7 +19,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from .chain import elementary_numeric
+
+
+def elementary_from(axis: str, c, s, make):
+    """The passive rotation about `axis` with cosine `c` and sine `s`, built by `make(rows)`: sympy,
+    numpy or integer matrices from one table (docs/conventions.md)."""
+    if axis == "x":
+        return make([[1, 0, 0], [0, c, s], [0, -s, c]])
+    if axis == "y":
+        return make([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+    if axis == "z":
+        return make([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    raise ValueError(f"unknown axis {axis!r}")
+
+
+def elementary_numeric(axis: str, angle: float) -> np.ndarray:
+    """The passive rotation matrix about `axis` by `angle` (rad) in floating point (numpy)."""
+    c, s = float(np.cos(angle)), float(np.sin(angle))
+    return elementary_from(axis, c, s, lambda rows: np.array(rows, dtype=float))
 
 
 def rot_x(angle: float) -> np.ndarray:

@@ -20,7 +20,7 @@ atexit.register(_FILES.close)
 
 #: Where each kind of shipped file is: (package, folder inside it).
 PLACES = {"templates": ("fixturegen.templates", ""), "examples": ("fixturegen.examples", ""),
-          "schema": ("fixturegen", "schema")}
+          "schema": ("fixturegen.model", "schema")}
 
 
 @lru_cache(maxsize=None)

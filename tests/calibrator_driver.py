@@ -60,7 +60,7 @@ NO_COMPENSATION, INCREMENTS = 1, 2
 
 
 def model_bits(model) -> int:
-    """The solve bits of a fixturegen.calibrate.CalibrationModel."""
+    """The solve bits of a fixturegen.calibration.estimator.CalibrationModel."""
     return ((ACCELEROMETER_K_LOWER if model.accelerometer_K == "lower" else 0)
             | (ACCELEROMETER_K2 if model.accelerometer_K2 else 0)
             | (GYROSCOPE_K_LOWER if model.gyroscope_K == "lower" else 0) | (GYROSCOPE_G if model.gyroscope_G else 0))

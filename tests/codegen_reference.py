@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from fixturegen.derive import OMEGA, StationDerivation
-from fixturegen.symbols import AZIMUTH, G, INDEX, LAT, TILT
+from fixturegen.derivation.derive import OMEGA, StationDerivation
+from fixturegen.model.symbols import AZIMUTH, G, INDEX, LAT, TILT
 
 STEP = 1e-30
 

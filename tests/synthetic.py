@@ -12,11 +12,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from fixturegen.calibrate import TRIADS, NoiseDensities, TestStatistics, TriadStatistics, regressors
-from fixturegen.derive import derive_station
-from fixturegen.identifiability import StationFunctions
-from fixturegen.imu_model import DEG_PER_HOUR, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
-from fixturegen.model import load_station
+from fixturegen.calibration.estimator import TRIADS, NoiseDensities, TestStatistics, TriadStatistics, regressors
+from fixturegen.derivation.derive import derive_station
+from fixturegen.calibration.observability import StationFunctions
+from fixturegen.calibration.imu_model import DEG_PER_HOUR, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
+from fixturegen.model.documents import load_station
 from fixturegen.units import ARCSEC, DEG
 
 G0 = 9.80665
@@ -38,7 +38,7 @@ class PlannedTest:
 
 @dataclass
 class SyntheticSegment:
-    """Has the attributes of fixturegen.segments.Segment, plus the table angles per sample."""
+    """Has the attributes of fixturegen.calibration.segments.Segment, plus the table angles per sample."""
 
     test_id: int
     type: str

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fixturegen import earth
-from fixturegen.alignment import (
+from fixturegen.navigation.alignment import (
     DEG_PER_HOUR,
     coarse_alignment,
     fine_alignment,
@@ -21,7 +21,7 @@ from fixturegen.alignment import (
     misalignment_between,
 )
 from fixturegen.attitude import dcm_from_euler, rot_y, rotation_angle_between
-from fixturegen.static_references import local_gravity, static_body_references
+from fixturegen.navigation.static_references import local_gravity, static_body_references
 from fixturegen.units import ARCMIN, DEG
 
 LAT = 35.7 * DEG

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
+from fixturegen.calibration.estimator import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
                                   parameter_vector, regressors, solve, stacked_lstsq)
 
 from .synthetic import (INDUSTRIAL_NOISE, PlannedTest, StatisticsSimulator, plan_for, simulate_segments,
@@ -179,8 +179,8 @@ def test_regressors_layout():
 def test_calibration_json_and_report(tmp_path):
     import json
 
-    from fixturegen.imu_model import ImuModel
-    from fixturegen.report import write_calibration_json, write_report
+    from fixturegen.calibration.imu_model import ImuModel
+    from fixturegen.calibration.report import write_calibration_json, write_report
 
     functions = station_functions("flat")
     segments = simulate_segments(functions, short_plan("flat"), typical_truth(), INDUSTRIAL_NOISE, FS_SAMPLES,
@@ -208,7 +208,7 @@ def test_cli_simulate_then_calibrate_end_to_end(tmp_path):
     the report has the Table-1 comparison, the identifiability and the joint estimation sections."""
     import json
 
-    from fixturegen.cli import main
+    from fixturegen.cli.main import main
 
     root = Path(__file__).resolve().parents[1]
     plan = root / "fixtures" / "plans" / "standard_special45.yaml"
@@ -244,7 +244,7 @@ def test_bias_instability_scales_the_sigmas_to_the_observed_scatter(tmp_path):
     where the white-noise sigmas alone would have claimed more precision than the data hold."""
     import json
 
-    from fixturegen.cli import main
+    from fixturegen.cli.main import main
 
     root = Path(__file__).resolve().parents[1]
     plan = root / "fixtures" / "plans" / "standard_special45.yaml"

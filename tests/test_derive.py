@@ -7,11 +7,11 @@ import pytest
 import sympy as sp
 
 from conftest import FIXTURES
-from fixturegen.chain import Rotation, product, simplify_chain
-from fixturegen.derive import derive
+from fixturegen.derivation.chain import Rotation, product, simplify_chain
+from fixturegen.derivation.derive import derive
 from fixturegen.earth import OMEGA_IE, normal_gravity
-from fixturegen.model import load
-from fixturegen.symbols import INDEX, TILT
+from fixturegen.model.documents import load
+from fixturegen.model.symbols import INDEX, TILT
 
 DEG = np.pi / 180
 

@@ -8,15 +8,15 @@ import pytest
 
 from conftest import PLANS, TRUTHS
 from fixturegen import earth
-from fixturegen.calibrate import CalibrationModel
-from fixturegen.evaluation import (analytic_values, calibrate_both, correction_rotation, navigate_with_coefficients,
+from fixturegen.calibration.estimator import CalibrationModel
+from fixturegen.paper.evaluation import (analytic_values, calibrate_both, correction_rotation, navigate_with_coefficients,
                                    schuler_tilt_position, self_aligned_states, shortened_plan, table2_alignments)
-from fixturegen.imu_model import DEG_PER_HOUR
-from fixturegen.metrics import vee
-from fixturegen.plan import load_plan
-from fixturegen.simulate import load_truth, simulate, true_reference_models
+from fixturegen.calibration.imu_model import DEG_PER_HOUR
+from fixturegen.derivation.metrics import vee
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.simulate import load_truth, simulate, true_reference_models
 from fixturegen.units import ARCMIN, DEG
-from fixturegen.vibration import VibrationSpectrum, vibration_motion
+from fixturegen.navigation.vibration import VibrationSpectrum, vibration_motion
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_table1_gauge_full_k_absorbs_the_azimuth_deviation(flat):
 
 
 def test_table1_mae_recomputed_from_the_raw_samples(flat):
-    from fixturegen.segments import reference_models, segments
+    from fixturegen.calibration.segments import reference_models, segments
 
     _, truth, short, pair = flat
     recording = simulate(short, truth, 3, progress=False)

@@ -19,14 +19,15 @@ import pytest
 
 import calibrator_driver as driver
 from conftest import CORTEX_M4, PLANS, ROOT, SMALL_PLAN, STRICT_FLAGS, TRUTHS, write
-from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate
 from fixturegen.codegen import render_station, write_station
 from fixturegen.errors import FixtureError
-from fixturegen.plan import load_plan
-from fixturegen.recording import read_recording, write_recording
-from fixturegen.reference import ReferenceModel
-from fixturegen.segments import reference_models, segments
-from fixturegen.simulate import load_truth, simulate
+from fixturegen.derivation.derive import derive_mounting
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.recording import read_recording, write_recording
+from fixturegen.calibration.reference import ReferenceModel
+from fixturegen.calibration.segments import reference_models, segments
+from fixturegen.calibration.simulate import load_truth, simulate
 
 RTOL = 1e-9
 MODELS = [CalibrationModel(), CalibrationModel(accelerometer_K2=True, gyroscope_G=True),
@@ -45,7 +46,7 @@ def small(tmp_path_factory):
     """The small plan, its generated files (station + calibrator), the C library, two recordings."""
     tmp = tmp_path_factory.mktemp("generated-calibrator")
     plan = load_plan(write(tmp / "small.yaml", SMALL_PLAN))
-    sd = plan.derivation()
+    sd = derive_mounting(plan)
     write_station(tmp / "generated", sd.station.name, render_station(sd, [plan]))
     station_dir = tmp / "generated" / sd.station.name
     module = load_module(station_dir / "calibrator" / "small" / "small_calibrator.py", "small_calibrator")
@@ -213,7 +214,7 @@ def test_reference_model_needs_no_generated_folder_and_caches_by_freshness_hash(
     """simulate and calibrate evaluate the numpy functions rendered in memory (no generated/ read); the
     rendered module is cached, keyed by the hash of sources, templates and version, and is the very file
     `generate` writes."""
-    from fixturegen import reference
+    from fixturegen.calibration import reference
     from fixturegen.codegen import freshness_hash
 
     sd = derivations["flat"]

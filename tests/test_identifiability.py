@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate, parameter_vector
-from fixturegen.identifiability import analyse, bins_from_segments, estimate_jointly, rotation_vector, skew
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, parameter_vector
+from fixturegen.calibration.observability import analyse, bins_from_segments, estimate_jointly, rotation_vector, skew
 from fixturegen.units import ARCSEC
 
 from .synthetic import INDUSTRIAL_NOISE, plan_for, simulate_segments, station_functions, typical_truth

@@ -90,12 +90,15 @@ def test_a_new_workspace_from_the_installed_wheel_runs_every_job(installed, tmp_
     calibration = json.loads((ws / "cal" / "calibration.json").read_text())
     assert calibration["device_id"] == "SN-0042" and calibration["station"] == "special45"
     assert calibration["plan"] == "standard_special45"
-    # The applied static tests (ids 1-12 of the plan) sense gravity alone: |f| is the site's g.
+    # The applied static tests (ids 1-12 of the plan) sense gravity alone: |f| is the site's g, within the
+    # noise of a 60 s mean (VRW 0.03 m/s/sqrt(h): ~6.6 micro-g) for each, within a few micro-g on average.
     applied = np.load(ws / "applied.npz")
+    errors = []
     for test in range(1, 13):
         rows = applied["test_id"] == test
-        f = np.array([applied[f"acc_{a}"][rows].mean() for a in "xyz"])
-        assert abs(np.linalg.norm(f) - SPECIAL45_G) < 5 * MICRO_G, (test, np.linalg.norm(f) - SPECIAL45_G)
+        errors.append(np.linalg.norm([applied[f"acc_{a}"][rows].mean() for a in "xyz"]) - SPECIAL45_G)
+    assert max(abs(e) for e in errors) < 30 * MICRO_G, errors
+    assert abs(np.mean(errors)) < 5 * MICRO_G, errors
     assert (ws / "paper" / "report.md").is_file()
     # The run time reads no generated code: with generated/ gone, calibrate still works.
     _run(["rm", "-rf", ws / "generated"], cwd=ws)

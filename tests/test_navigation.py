@@ -35,8 +35,8 @@ from fixturegen.attitude import (
     sculling_corrected_velocity_increments,
     skew,
 )
-from fixturegen.navigation import InitialState, navigate
-from fixturegen.static_references import local_gravity, static_body_references
+from fixturegen.navigation.strapdown import InitialState, navigate
+from fixturegen.navigation.static_references import local_gravity, static_body_references
 from fixturegen.units import DEG
 
 LAT = 35.7 * DEG

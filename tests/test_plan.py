@@ -10,9 +10,10 @@ import pytest
 
 from conftest import PLANS, STATIONS, write
 from fixturegen.errors import FixtureError
-from fixturegen.plan import load_plan
-from fixturegen.reference import ReferenceModel
-from fixturegen.segments import reference_models
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.reference import ReferenceModel
+from fixturegen.calibration.segments import reference_models
+from fixturegen.derivation.derive import derive_mounting
 
 DEG = math.pi / 180
 
@@ -51,7 +52,7 @@ def test_paper_plan_has_the_papers_shape():
     assert [round(t.tilt / DEG, 9) for t in first] == [0, 18, 36, 54, 72, 90] * 2
     assert [round(t.index / DEG, 9) for t in first] == [0] * 6 + [180] * 6
     # Fig. 8: in tests 6 and 12 (90 deg tilt) the X accelerometer reads zero for any deviation.
-    derivation = plan.derivation()
+    derivation = derive_mounting(plan)
     for deviations in ({}, {"alpha2": 0.3 * DEG, "alpha3": -0.2 * DEG}, None):
         model = ReferenceModel(derivation, deviations)
         f, _ = model.static([plan.test(6).tilt, plan.test(12).tilt], [plan.test(6).index, plan.test(12).index])
@@ -111,7 +112,7 @@ def test_standard_plans_turn_both_axes_both_ways_and_put_every_axis_up_and_down(
     rates = {(t.axis, math.copysign(1, t.rate_rad_s)) for t in plan.tests if t.type == "rate" and t.turns}
     assert rates == {("tilt", 1), ("tilt", -1), ("index", 1), ("index", -1)}
     statics = [t for t in plan.tests if t.type == "static"]
-    f, w = ReferenceModel(plan.derivation()).static([t.tilt for t in statics], [t.index for t in statics])
+    f, w = ReferenceModel(derive_mounting(plan)).static([t.tilt for t in statics], [t.index for t in statics])
     g = np.linalg.norm(f[0])
     assert np.all(f.max(axis=0) > 0.7 * g) and np.all(f.min(axis=0) < -0.7 * g)
     assert np.all(w.max(axis=0) > 0) and np.all(w.min(axis=0) < 0)
@@ -150,7 +151,7 @@ def test_mountings_turn_the_ins_and_declare_deviations(tmp_path):
     models = reference_models(plan)
     f0, _ = models["default"].static(90 * DEG, 30 * DEG)
     f1, _ = models["turned"].static(90 * DEG, 30 * DEG)
-    f_same, _ = ReferenceModel(plan.derivation(), {"alpha": 1.5 * DEG}).static(90 * DEG, 30 * DEG)
+    f_same, _ = ReferenceModel(derive_mounting(plan), {"alpha": 1.5 * DEG}).static(90 * DEG, 30 * DEG)
     np.testing.assert_allclose(f1, f_same * [-1, -1, 1], atol=1e-12)
     assert not np.allclose(f0, f_same)
 

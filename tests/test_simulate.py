@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from conftest import PLANS, STATIONS, TRUTHS, write
-from fixturegen.cli import main
+from fixturegen.cli.main import main
 from fixturegen.errors import FixtureError
-from fixturegen.plan import load_plan
-from fixturegen.recording import read_recording
-from fixturegen.segments import reference_models, segments
-from fixturegen.simulate import gauss_markov, load_truth, quantise, simulate, true_reference_models
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.recording import read_recording
+from fixturegen.calibration.segments import reference_models, segments
+from fixturegen.calibration.simulate import gauss_markov, load_truth, quantise, simulate, true_reference_models
 
 DEG = math.pi / 180
 

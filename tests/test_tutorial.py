@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from fixturegen.cli import main
+from fixturegen.cli.main import main
 
 TUTORIAL = ROOT / "docs" / "tutorial.md"
 OMEGA_IE = 7.292115e-5  # rad/s, WGS-84

@@ -8,10 +8,10 @@ import pytest
 
 from fixturegen import earth
 from fixturegen.attitude import dcm_from_euler
-from fixturegen.imu_model import DEG_PER_HOUR, AccelerometerModel, GyroModel, ImuModel
-from fixturegen.navigation import navigate
-from fixturegen.simulate import G0, SensorNoise, Truth
-from fixturegen.vibration import (STATIC, VibrationSpectrum, body_rate_from_rotation_vector, corrected_increments,
+from fixturegen.calibration.imu_model import DEG_PER_HOUR, AccelerometerModel, GyroModel, ImuModel
+from fixturegen.navigation.strapdown import navigate
+from fixturegen.calibration.simulate import G0, SensorNoise, Truth
+from fixturegen.navigation.vibration import (STATIC, VibrationSpectrum, body_rate_from_rotation_vector, corrected_increments,
                                   imu_increments, rotation_passive, vibration_motion)
 
 LAT, LON, HEIGHT, GRAVITY = math.radians(35.7), math.radians(51.4), 1200.0, 9.79573

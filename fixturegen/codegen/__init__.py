@@ -25,9 +25,9 @@ import sympy as sp
 
 from .. import __version__
 from .. import resources
-from ..derive import OMEGA, StationDerivation, derive_station
+from ..derivation.derive import OMEGA, StationDerivation, derive_station
 from ..errors import FixtureError, Location
-from ..model import find_stations, load_station
+from ..model.documents import find_stations, load_station
 from .backends import BACKENDS, PythonBackend
 from .calibrator import calibrator_files, plans_of, unsupported
 from .printer import digits17, lower
@@ -292,7 +292,7 @@ def _diff_summary(old: bytes, new: bytes, path: str, limit: int = 12) -> str:
 
 
 def check_station(sd: StationDerivation, out_dir: Path, points: int = 100, plans: Sequence = ()) -> CheckResult:
-    from ..verify import verify
+    from ..derivation.verify import verify
 
     report = verify(sd, points=points)
     files = render_station(sd, plans)

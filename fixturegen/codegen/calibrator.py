@@ -21,9 +21,9 @@ import os
 from pathlib import Path
 
 from ..errors import FixtureError, Location
-from ..model import file_hash
-from ..plan import DEFAULT_MOUNTING, Plan, load_plan
-from ..segments import GL_NODES, GL_WEIGHTS
+from ..model.documents import file_hash
+from ..model.plan import DEFAULT_MOUNTING, Plan, load_plan
+from ..quadrature import GL_NODES, GL_WEIGHTS
 from .backends.python import CHUNK, PythonBackend
 
 FOLDER = "calibrator"

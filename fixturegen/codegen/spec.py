@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..chain import AXES, SimpleChain
-from ..derive import OMEGA, StationDerivation
-from ..symbols import AZIMUTH, G, INDEX, LAT, TILT
+from ..derivation.chain import AXES, SimpleChain
+from ..derivation.derive import OMEGA, StationDerivation
+from ..model.symbols import AZIMUTH, G, INDEX, LAT, TILT
 
 #: The earth rate as a symbol in output expressions (its value: derive.OMEGA, rad/s). A number
 #: would be distributed over the sum it multiplies (one multiply per term instead of one).

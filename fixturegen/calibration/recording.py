@@ -1,0 +1,518 @@
+"""INS recordings of turntable tests: CSV or NPZ, checked before anything uses them.
+
+Columns (docs/calibration-data.md), SI units:
+
+    time_s, test_id                     s, the plan's test id of every sample
+    acc_x, acc_y, acc_z                 m/s^2, specific force      } rates, or
+    gyr_x, gyr_y, gyr_z                 rad/s, angular rate        }
+    dv_x, dv_y, dv_z                    m/s, velocity increments   } increments over the
+    dth_x, dth_y, dth_z                 rad, angle increments      } sample interval ending at time_s
+    tilt_rad, index_rad                 rad, table encoder angles at time_s (optional, both or none)
+
+An NPZ holds the same names as 1-D arrays. Increments are turned into rates by dividing by the
+nominal sample interval (the median step of the time stamps), and the Recording says so.
+
+Checks, each naming file, row and column: unknown or missing columns, unparsable numbers, time that
+is not finite or not increasing, a test id that is not a whole number, not in the plan, or that comes
+back after other tests, gaps and uneven steps inside a test, a sample rate more than 1 % off the
+plan's, values at saturation limits, and values flat-lined at the rail. Rows with NaN/inf sensor or
+encoder values are excluded, counted and reported (`Recording.exclusions`), never silently used.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from ..atomic import atomic_write, atomic_write_all  # noqa: F401  (atomic_write_all: re-exported)
+from ..errors import FixtureError, Location
+
+AXES = ("x", "y", "z")
+RATE_COLUMNS = {"acc": [f"acc_{a}" for a in AXES], "gyr": [f"gyr_{a}" for a in AXES]}
+INCREMENT_COLUMNS = {"acc": [f"dv_{a}" for a in AXES], "gyr": [f"dth_{a}" for a in AXES]}
+ENCODER_COLUMNS = ["tilt_rad", "index_rad"]
+BASE_COLUMNS = ["time_s", "test_id"]
+RATE_NAMES = RATE_COLUMNS["acc"] + RATE_COLUMNS["gyr"]
+INCREMENT_NAMES = INCREMENT_COLUMNS["acc"] + INCREMENT_COLUMNS["gyr"]
+ALL_COLUMNS = BASE_COLUMNS + RATE_NAMES + INCREMENT_NAMES + ENCODER_COLUMNS
+
+#: The sample rate may differ from the plan's by this fraction (imucal #25: a wrong rate corrupts
+#: the scale factor silently).
+SAMPLE_RATE_TOLERANCE = 0.01
+#: Inside a test, a step longer than this many nominal intervals is a gap, shorter than 1/this uneven.
+GAP_FACTOR = 1.5
+#: A run of this many identical values at a column's extreme is a flat line at the rail ...
+FLATLINE_SAMPLES = 20
+#: ... in a test where the column otherwise takes at least this many distinct values (noise-free or
+#: coarsely quantised data repeat values legitimately).
+FLATLINE_MIN_LEVELS = 10
+
+
+def block_starts(test_id: np.ndarray) -> np.ndarray:
+    """The first row of each run of equal test ids (no sort of all rows needed)."""
+    return np.concatenate(([0], np.flatnonzero(test_id[1:] != test_id[:-1]) + 1))
+
+
+@dataclass(frozen=True)
+class Exclusion:
+    """Rows left out of a recording, and why (file rows: CSV line numbers, NPZ array indices)."""
+
+    test_id: int
+    rows: tuple[int, ...]
+    reason: str
+
+    def __str__(self) -> str:
+        shown = ", ".join(map(str, self.rows[:5])) + (", ..." if len(self.rows) > 5 else "")
+        return f"test {self.test_id}: {len(self.rows)} row(s) excluded ({self.reason}): rows {shown}"
+
+
+@dataclass
+class Recording:
+    """Samples of one or more tests. `acc`, `gyr` are rates (SI) even when the file held increments."""
+
+    time: np.ndarray  # (n,) s
+    test_id: np.ndarray  # (n,) int64
+    acc: np.ndarray  # (n, 3) m/s^2
+    gyr: np.ndarray  # (n, 3) rad/s
+    tilt: np.ndarray | None = None  # (n,) rad, encoder
+    index: np.ndarray | None = None  # (n,) rad, encoder
+    dv: np.ndarray | None = None  # (n, 3) m/s, the file's increments when it had them
+    dth: np.ndarray | None = None  # (n, 3) rad
+    dt: float | None = None  # nominal sample interval, s (median step inside tests)
+    from_increments: bool = False  # acc, gyr were computed as dv / dt, dth / dt
+    exclusions: list[Exclusion] = field(default_factory=list)
+    source: str = ""
+    #: Time stamp of each test's first row, excluded rows included: where its sample grid starts.
+    first_time: dict[int, float] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def has_encoders(self) -> bool:
+        return self.tilt is not None
+
+    @property
+    def sample_rate_hz(self) -> float | None:
+        return None if self.dt is None else 1.0 / self.dt
+
+    @property
+    def test_ids(self) -> list[int]:
+        """Test ids in the order they appear."""
+        test_id = np.asarray(self.test_id)
+        if test_id.size == 0:
+            return []
+        return list(dict.fromkeys(int(i) for i in test_id[block_starts(test_id)]))
+
+    def rows_of(self, test_id: int) -> np.ndarray:
+        return np.flatnonzero(self.test_id == test_id)
+
+    def report(self) -> str:
+        """What was done to the data on reading: conversions and exclusions, one line each."""
+        lines = [f"{self.source or 'recording'}: {self.n} samples, {len(self.test_ids)} tests"
+                 + (f", {self.sample_rate_hz:.6g} Hz" if self.dt else "")]
+        if self.from_increments:
+            lines.append(f"increments converted to rates by dividing by dt = {self.dt:.9g} s")
+        lines += [str(e) for e in self.exclusions]
+        return "\n".join(lines)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The file's columns by name (increments when the recording came from increments)."""
+        out = {"time_s": self.time, "test_id": self.test_id}
+        if self.from_increments:
+            dv = self.dv if self.dv is not None else self.acc * self.dt
+            dth = self.dth if self.dth is not None else self.gyr * self.dt
+            triads = {"acc": dv, "gyr": dth}
+            names = INCREMENT_COLUMNS
+        else:
+            triads, names = {"acc": self.acc, "gyr": self.gyr}, RATE_COLUMNS
+        for key in ("acc", "gyr"):
+            for k, name in enumerate(names[key]):
+                out[name] = triads[key][:, k]
+        if self.has_encoders:
+            out["tilt_rad"], out["index_rad"] = self.tilt, self.index
+        return out
+
+
+# --- reading -------------------------------------------------------------------------------------
+
+class _Table:
+    """Columns of a file, with a way back from (row, column) to a place in the file for errors."""
+
+    def __init__(self, path: Path, names: list[str], data: dict[str, np.ndarray], newlines: np.ndarray | None,
+                 raw: bytes | None, header_columns: dict[str, int] | None = None):
+        self.path, self.names, self.data = path, names, data
+        self.newlines, self.raw = newlines, raw  # CSV only: byte offsets of line ends in the body
+        self.header_columns = header_columns or {}
+
+    @property
+    def is_csv(self) -> bool:
+        return self.raw is not None
+
+    def row_label(self, row: int) -> int:
+        """The row as the user finds it: CSV line number (header is line 1), or NPZ array index."""
+        return row + 2 if self.is_csv else row
+
+    def location(self, row: int, column: str | None = None) -> Location:
+        if not self.is_csv:
+            return Location(self.path, 0, 0, f"{column or 'row'}[{row}]")
+        line = row + 2
+        if column is None:
+            return Location(self.path, line, 1, "")
+        newlines = _newlines(self)
+        start = 0 if row == 0 else int(newlines[row - 1]) + 1
+        end = int(newlines[row]) if row < len(newlines) else len(self.raw)
+        fields = self.raw[start:end].split(b",")
+        k = self.names.index(column)
+        offset = sum(len(f) + 1 for f in fields[:k])
+        return Location(self.path, line, offset + 1, column)
+
+    def header_row(self) -> Location:
+        """The header line of a CSV (line 1, column 1); the file alone for an NPZ."""
+        return Location(self.path, 1, 1) if self.is_csv else Location(self.path)
+
+    def header_location(self, column: str) -> Location:
+        if not self.is_csv:
+            return Location(self.path, 0, 0, column)
+        return Location(self.path, 1, self.header_columns.get(column, 1), column)
+
+
+def _read_csv(path: Path) -> _Table:
+    raw = path.read_bytes()
+    if b"\r" in raw:
+        raw = raw.replace(b"\r\n", b"\n")
+    header, _, body = raw.partition(b"\n")
+    names = [name.strip() for name in header.decode("utf-8", errors="replace").split(",")]
+    header_columns, offset = {}, 1
+    for name, text in zip(names, header.decode("utf-8", errors="replace").split(",")):
+        header_columns[name] = offset + len(text) - len(text.lstrip())
+        offset += len(text) + 1
+    body = body.rstrip(b"\n")
+    width = len(names)
+    table = _Table(path, names, {}, None, body, header_columns)
+    if not body:
+        table.newlines = np.empty(0, dtype=np.int64)
+        table.data = {name: np.empty(0) for name in names}
+        return table
+    try:
+        # numpy >= 1.23 parses CSV in C: as fast as any bytes trick measured here (docs/calibration-data.md).
+        matrix = np.loadtxt(io.BytesIO(body), delimiter=",", dtype=float, ndmin=2, comments=None,
+                            encoding="latin-1")
+        if matrix.shape[1] != width:
+            raise ValueError("column count")
+    except ValueError:
+        _locate_problem(table, width)
+        raise FixtureError(Location(path), "could not parse the CSV body as numbers", "check the file") from None
+    table.data = {name: matrix[:, k] for k, name in enumerate(names)}
+    return table
+
+
+def _newlines(table: _Table) -> np.ndarray:
+    if table.newlines is None:
+        table.newlines = np.flatnonzero(np.frombuffer(table.raw, dtype=np.uint8) == ord("\n"))
+    return table.newlines
+
+
+def _locate_problem(table: _Table, width: int) -> None:
+    """The parser refused the body: say which row has the wrong number of fields, or which field is
+    not a number (a slow pass, only on error)."""
+    buffer = np.frombuffer(table.raw, dtype=np.uint8)
+    newlines = _newlines(table)
+    commas = np.flatnonzero(buffer == ord(","))
+    per_line = np.diff(np.searchsorted(commas, np.concatenate(([-1], newlines, [len(table.raw)])))) + 1
+    bad_lines = np.flatnonzero(per_line != width)
+    if len(bad_lines):
+        row = int(bad_lines[0])
+        raise FixtureError(table.location(row), f"row has {per_line[row]} fields, the header has {width}",
+                           f"give every row the header's columns: {', '.join(table.names)}")
+    _locate_bad_field(table)
+
+
+def _locate_bad_field(table: _Table) -> None:
+    """The fast parser stopped early: find the first field Python cannot read as a number, and say where."""
+    lines = table.raw.split(b"\n")
+    for row in range(len(lines)):
+        for k, text in enumerate(lines[row].split(b",")):
+            stripped = text.strip()
+            try:
+                if not stripped or b"_" in stripped:
+                    raise ValueError
+                float(stripped)
+            except ValueError:
+                what = "empty field" if not stripped else f"{stripped.decode('utf-8', 'replace')!r} is not a number"
+                raise FixtureError(table.location(row, table.names[k]), what,
+                                   "write a decimal number; 'nan' marks a missing value") from None
+    raise FixtureError(Location(table.path), "could not parse the CSV body as numbers", "check the file")
+
+
+def _read_npz(path: Path) -> _Table:
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            data = {name: np.asarray(archive[name]) for name in archive.files}
+    except (ValueError, OSError) as exc:
+        raise FixtureError(Location(path), f"cannot read {path}: {exc}", "give an .npz written by numpy") from None
+    return _table_from_arrays(path, data)
+
+
+def _table_from_arrays(path: Path, data: Mapping[str, np.ndarray]) -> _Table:
+    """A table of named 1-D columns (an NPZ's, or a caller's arrays), checked for shape."""
+    data = {name: np.asarray(array) for name, array in data.items()}
+    for name, array in data.items():
+        if array.ndim != 1:
+            raise FixtureError(Location(path, 0, 0, name), f"array of shape {array.shape}, expected 1-D",
+                               "store every column as its own 1-D array")
+    lengths = {name: array.shape[0] for name, array in data.items()}
+    if len(set(lengths.values())) > 1:
+        raise FixtureError(Location(path), f"columns of different lengths: {lengths}", "give every column n samples")
+    # asarray: float64 columns (all but test_id, as write_recording stores them) are used as loaded.
+    # test_id may stay an integer array (write_recording stores int64): no float round trip.
+    return _Table(path, list(data), {name: array if name == "test_id" and array.dtype.kind == "i"
+                                     else np.asarray(array, dtype=float) for name, array in data.items()}, None, None)
+
+
+def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
+    names = table.names
+    seen = set()
+    for name in names:
+        if name not in ALL_COLUMNS:
+            raise FixtureError(table.header_location(name), f"unknown column {name!r}",
+                               f"valid columns: {', '.join(ALL_COLUMNS)}")
+        if name in seen:
+            raise FixtureError(table.header_location(name), f"duplicate column {name!r}", "give each column once")
+        seen.add(name)
+    for name in BASE_COLUMNS:
+        if name not in seen:
+            raise FixtureError(table.header_row(),
+                               f"missing column {name!r}", f"give {', '.join(BASE_COLUMNS)} and the sensor columns")
+    has_rates = any(n in seen for n in RATE_NAMES)
+    has_increments = any(n in seen for n in INCREMENT_NAMES)
+    if has_rates and has_increments:
+        name = next(n for n in names if n in INCREMENT_NAMES)
+        raise FixtureError(table.header_location(name), "the file has both rate and increment columns",
+                           "give acc_*/gyr_* (rates) or dv_*/dth_* (increments), not both")
+    if not has_rates and not has_increments:
+        raise FixtureError(table.header_row(), "no sensor columns",
+                           "give acc_x, acc_y, acc_z, gyr_x, gyr_y, gyr_z (or dv_*, dth_*)")
+    columns = INCREMENT_COLUMNS if has_increments else RATE_COLUMNS
+    needed = INCREMENT_NAMES if has_increments else RATE_NAMES
+    for name in needed:
+        if name not in seen:
+            raise FixtureError(table.header_row(), f"missing column {name!r}", f"give all of {', '.join(needed)}")
+    encoders = [n in seen for n in ENCODER_COLUMNS]
+    if any(encoders) and not all(encoders):
+        missing = ENCODER_COLUMNS[encoders.index(False)]
+        raise FixtureError(table.header_row(),
+                           f"missing column {missing!r}", "give both encoder angles tilt_rad and index_rad, or neither")
+    return columns, has_increments, all(encoders)
+
+
+def _first(mask: np.ndarray) -> int | None:
+    found = np.flatnonzero(mask)
+    return int(found[0]) if len(found) else None
+
+
+def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, float]:
+    time, raw_ids = table.data["time_s"], table.data["test_id"]
+    n = time.shape[0]
+    if n < 2:
+        raise FixtureError(Location(table.path), f"{n} sample(s)", "a recording needs at least two samples")
+    integer_ids = raw_ids.dtype.kind == "i"  # an NPZ's int64 column: finite, whole numbers
+    for name, values in (("time_s", time),) + ((("test_id", raw_ids),) if not integer_ids else ()):
+        row = _first(~np.isfinite(values))
+        if row is not None:
+            raise FixtureError(table.location(row, name), f"{name} is {float(values[row])}",
+                               "every sample needs a finite time and test id; a row cannot be placed without them")
+    row = None if integer_ids else _first(raw_ids != np.round(raw_ids))
+    if row is not None:
+        raise FixtureError(table.location(row, "test_id"), f"test id {float(raw_ids[row])!r} is not a whole number",
+                           "give the plan's integer test id")
+    test_id = raw_ids.astype(np.int64, copy=False)
+    step = np.diff(time)
+    row = _first(step <= 0)
+    if row is not None:
+        raise FixtureError(table.location(row + 1, "time_s"),
+                           f"time {float(time[row + 1])!r} s does not increase (previous row: {float(time[row])!r} s)",
+                           "time stamps must increase strictly; sort the rows or fix the clock")
+    starts = block_starts(test_id)
+    block_ids = test_id[starts]
+    seen: dict[int, int] = {}
+    for start, tid in zip(starts, block_ids):
+        if int(tid) in seen:
+            raise FixtureError(table.location(int(start), "test_id"),
+                               f"test {tid} starts again after other tests (first block at row "
+                               f"{table.row_label(seen[int(tid)])})",
+                               "record each test as one contiguous block of rows")
+        seen[int(tid)] = int(start)
+    if plan is not None:
+        known = set(plan.test_ids)
+        for start, tid in zip(starts, block_ids):
+            if int(tid) not in known:
+                raise FixtureError(table.location(int(start), "test_id"), f"test id {tid} is not in plan {plan.name!r}",
+                                   f"the plan's test ids: {', '.join(map(str, sorted(known)))}")
+    inside = np.diff(test_id) == 0
+    if not inside.any():
+        raise FixtureError(Location(table.path), "no test has two samples", "cannot tell the sample rate")
+    dt = float(np.median(step[inside]))
+    if plan is not None:
+        measured = 1.0 / dt
+        if abs(measured - plan.sample_rate_hz) > SAMPLE_RATE_TOLERANCE * plan.sample_rate_hz:
+            raise FixtureError(table.location(int(np.flatnonzero(inside)[0]) + 1, "time_s"),
+                               f"sample rate {measured:.6g} Hz (median step {dt:.6g} s) differs from the plan's "
+                               f"{plan.sample_rate_hz:g} Hz by {abs(measured / plan.sample_rate_hz - 1) * 100:.3g} %",
+                               "check the time unit (seconds) and the plan's sample_rate; more than 1 % off would "
+                               "corrupt scale factors silently")
+    row = _first(inside & (step > GAP_FACTOR * dt))
+    if row is not None:
+        missing = int(round(step[row] / dt)) - 1
+        raise FixtureError(table.location(row + 1, "time_s"),
+                           f"gap of {step[row]:.6g} s (~{missing} missing samples) inside test {test_id[row]}",
+                           f"the nominal step is {dt:.6g} s; split the test or re-record it")
+    row = _first(inside & (step < dt / GAP_FACTOR))
+    if row is not None:
+        raise FixtureError(table.location(row + 1, "time_s"),
+                           f"step of {step[row]:.6g} s inside test {test_id[row]}, the nominal step is {dt:.6g} s",
+                           "time stamps must be evenly spaced inside a test (duplicated or jittery samples?)")
+    return time, test_id, dt
+
+
+def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarray, dt: float,
+                      is_increment: bool, saturation: Mapping[str, float] | None, flatline_samples: int) -> None:
+    for name in sensor_names:
+        values = table.data[name]
+        high, low = values.max(), values.min()  # nan if any value is; finite both only if all values are
+        all_finite = bool(np.isfinite(high) and np.isfinite(low))
+        finite = None if all_finite and not saturation else np.isfinite(values)
+        if saturation:
+            limit = saturation.get(name, saturation.get(name.split("_")[0].replace("dv", "acc").replace("dth", "gyr")))
+            if limit is not None:
+                rate = values / dt if is_increment else values
+                row = _first(finite & (np.abs(rate) >= limit))
+                if row is not None:
+                    raise FixtureError(table.location(row, name),
+                                       f"{float(values[row])!r} is at the saturation limit {limit:g} (SI rate units)",
+                                       "the sensor was beyond its range here; re-run the test at a lower rate or "
+                                       "leave the test out")
+        if not flatline_samples or not (all_finite or finite.any()):
+            continue
+        if not all_finite:
+            high, low = np.nanmax(values), np.nanmin(values)
+        # A flat line at the rail is flatline_samples equal values at an extreme: with fewer values at
+        # either extreme there is none (the common case; the run search below costs ~6 ms a column).
+        if np.count_nonzero(values == high) < flatline_samples and np.count_nonzero(values == low) < flatline_samples:
+            continue
+        rail = (values == high) | (values == low)
+        # Runs of identical consecutive values: boundaries where the value changes.
+        change = np.concatenate(([True], values[1:] != values[:-1], [True]))
+        edges = np.flatnonzero(change)
+        lengths = np.diff(edges)
+        for start, length in zip(edges[:-1][lengths >= flatline_samples], lengths[lengths >= flatline_samples]):
+            if not rail[start] or test_id[start] != test_id[start + length - 1]:
+                continue
+            in_test = values[test_id == test_id[start]]
+            if np.unique(in_test[np.isfinite(in_test)]).size >= FLATLINE_MIN_LEVELS:
+                raise FixtureError(table.location(int(start), name),
+                                   f"{length} identical values {float(values[start])!r} at the column's extreme in test "
+                                   f"{test_id[start]}: the sensor is flat-lined at its rail (saturated)",
+                                   "re-run the test inside the sensor's range; pass flatline_samples=0 to "
+                                   "read_recording if the values are genuine")
+
+
+def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] | None = None,
+                   flatline_samples: int = FLATLINE_SAMPLES) -> Recording:
+    """Read and check a CSV or NPZ recording; with a plan, also its test ids and sample rate.
+
+    `saturation` gives rail limits in SI rate units by column (`gyr_x`) or triad (`acc`, `gyr`), e.g.
+    {"gyr": radians(400)}: a value at or beyond one is an error. Raises FixtureError on bad input.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FixtureError(Location(path), f"file not found: {path}", "give a .csv or .npz recording")
+    table = _read_npz(path) if path.suffix.lower() == ".npz" else _read_csv(path)
+    return _checked_recording(table, plan, saturation, flatline_samples)
+
+
+def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None, saturation: Mapping[str, float] | None = None,
+                          flatline_samples: int = FLATLINE_SAMPLES, name: str = "<arrays>") -> Recording:
+    """A Recording from 1-D numpy arrays named as the file columns (`time_s`, `test_id`, `acc_x`, ...,
+    module docstring), with every check of `read_recording`; errors name `name` and the column."""
+    return _checked_recording(_table_from_arrays(Path(name), columns), plan, saturation, flatline_samples)
+
+
+def _checked_recording(table: _Table, plan, saturation, flatline_samples: int) -> Recording:
+    path = table.path
+    columns, is_increment, has_encoders = _check_columns(table)
+    time, test_id, dt = _check_time_and_tests(table, plan)
+    sensor_names = columns["acc"] + columns["gyr"]
+    _check_saturation(table, sensor_names, test_id, dt, is_increment, saturation, flatline_samples)
+
+    checked = sensor_names + (ENCODER_COLUMNS if has_encoders else [])
+    bad = np.zeros(time.shape[0], dtype=bool)
+    reasons: dict[int, list[str]] = {}
+    for name in checked:
+        finite = np.isfinite(table.data[name])
+        if finite.all():
+            continue
+        not_finite = ~finite
+        for row in np.flatnonzero(not_finite & ~bad):
+            reasons.setdefault(int(row), []).append(name)
+        bad |= not_finite
+    exclusions = []
+    for tid in np.unique(test_id[bad]):
+        rows = np.flatnonzero(bad & (test_id == tid))
+        names = sorted({n for r in rows for n in reasons[int(r)]}, key=checked.index)
+        exclusions.append(Exclusion(int(tid), tuple(table.row_label(int(r)) for r in rows),
+                                    f"not finite: {', '.join(names)}"))
+    keep = ~bad if exclusions else slice(None)  # no copies of the columns when every row is kept
+    starts = block_starts(test_id)
+    first_time = {int(test_id[s]): float(time[s]) for s in starts}
+    # (n, 3) views of (3, n) copies: each column is copied contiguously (column_stack's strided
+    # writes cost twice as much), and the estimator reads them by column.
+    acc = np.array([table.data[n] for n in columns["acc"]]).T[keep]
+    gyr = np.array([table.data[n] for n in columns["gyr"]]).T[keep]
+    dv = dth = None
+    if is_increment:
+        dv, dth = acc, gyr
+        acc, gyr = dv / dt, dth / dt
+    tilt = table.data["tilt_rad"][keep] if has_encoders else None
+    index = table.data["index_rad"][keep] if has_encoders else None
+    return Recording(time[keep], test_id[keep], acc, gyr, tilt, index, dv, dth, dt, is_increment, exclusions,
+                     str(path), first_time)
+
+
+# --- writing -------------------------------------------------------------------------------------
+
+def _csv_text(columns: dict[str, np.ndarray]) -> str:
+    names = list(columns)
+    # repr gives the shortest text that reads back to the same float: CSV and NPZ hold equal values.
+    text_columns = [columns[n].astype(np.int64).astype(str).tolist() if n == "test_id"
+                    else list(map(repr, columns[n].astype(float).tolist())) for n in names]
+    rows = map(",".join, zip(*text_columns))
+    return ",".join(names) + "\n" + "\n".join(rows) + "\n"
+
+
+def write_recording(path: str | Path, recording: Recording, suffix: str | None = None) -> None:
+    """Write a recording as CSV or NPZ (by `suffix`, default the path's), atomically. Increments are
+    written as increments."""
+    path = Path(path)
+    columns = recording.columns()
+    if (suffix or path.suffix).lower() == ".npz":
+        arrays = {name: (values.astype(np.int64) if name == "test_id" else np.asarray(values, dtype=float))
+                  for name, values in columns.items()}
+        atomic_write(path, lambda tmp: _save_npz(tmp, arrays))
+    else:
+        text = _csv_text(columns)
+        atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with open(path, "wb") as handle:  # a file object: np.savez would append '.npz' to a bare name
+        np.savez(handle, **arrays)
+
+
+__all__ = ["Recording", "Exclusion", "read_recording", "recording_from_arrays", "write_recording", "atomic_write",
+           "ALL_COLUMNS"]

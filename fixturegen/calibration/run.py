@@ -1,0 +1,112 @@
+"""One calibration from a plan and a recording, as `fixturegen calibrate` runs it and the Python API
+offers it: the estimate with the chosen references, the other variant for the paper's Table 1
+comparison, the identifiability of the fixture's deviations and, optionally, their joint estimate.
+
+    run = calibrate_plan(plan, recording, CalibrationModel(), compensation=True)
+    write_outputs(run, "cal", device_id="SN-0042")     # calibration.json, report.md, plots
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .estimator import CalibrationModel, CalibrationResult, NoiseDensities, calibrate
+from ..errors import FixtureError, Location
+from ..model.documents import file_hash
+from ..model.plan import Plan
+from .recording import Recording
+
+
+@dataclass
+class CalibrationRun:
+    plan: Plan
+    recording: Recording
+    model: CalibrationModel
+    compensation: bool
+    tests: list  # segments of the chosen variant
+    result: CalibrationResult
+    comparison: CalibrationResult  # the other variant (with / without compensation)
+    identifiability: object | None
+    joint: object | None
+    hashes: dict
+
+
+def noise_of(result: CalibrationResult) -> NoiseDensities:
+    return NoiseDensities(result.solutions["accelerometer"].noise_density, result.solutions["gyroscope"].noise_density)
+
+
+def recording_hash(recording: Recording) -> str:
+    """SHA-256 of the recording's file, or of its columns' bytes when it was built from arrays."""
+    if recording.source and Path(recording.source).is_file():
+        return file_hash(recording.source)
+    digest = hashlib.sha256()
+    for name, values in recording.columns().items():
+        digest.update(name.encode() + b"\0" + np.ascontiguousarray(values).tobytes())
+    return digest.hexdigest()
+
+
+def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | None = None, compensation: bool = True,
+                   estimate_deviations: bool = False, deviation_priors: bool = True,
+                   progress: bool | None = None) -> CalibrationRun:
+    """Calibrate `recording` against `plan`'s references, with the fixture's measured deviations
+    (`compensation=True`) or with none; the other variant is run too, for the Table 1 comparison.
+
+    `estimate_deviations`: also estimate the deviations and the table azimuth (Gauss-Newton, CasADi),
+    with the station file's measurements as priors, or from the data alone (`deviation_priors=False`;
+    the azimuth keeps its prior), which needs them observable."""
+    from .observability import PlanFunctions, analyse, bins_from_segments
+    from .segments import reference_models, segments
+
+    model = model or CalibrationModel()
+    runs = {}
+    for compensated in (compensation, not compensation):
+        reference = reference_models(plan, "measured" if compensated else "zero")
+        tests = segments(plan, recording, reference)
+        runs[compensated] = (tests, calibrate(tests, model, progress=progress))
+    tests, result = runs[compensation]
+    hashes = {"station": plan.station.source_hash(), "plan": file_hash(plan.path), "recording": recording_hash(recording)}
+    identifiability = joint = None
+    if all(t.tilt is not None and t.index is not None for t in tests):
+        functions = PlanFunctions.from_plan(plan)  # every mounting the plan's tests use, one parameter vector
+        identifiability = analyse(functions, bins_from_segments(tests), model, noise_of(result),
+                                  functions.parameters(compensated=compensation))
+        if estimate_deviations:
+            joint = _joint_estimate(plan, tests, functions, identifiability, model, result, deviation_priors)
+    elif estimate_deviations:
+        raise FixtureError(Location(recording.source or "recording"), "estimating deviations needs the table "
+                           "angles per sample", "segments with `tilt` and `index` arrays")
+    return CalibrationRun(plan, recording, model, compensation, tests, result, runs[not compensation][1],
+                          identifiability, joint, hashes)
+
+
+def _joint_estimate(plan, tests, functions, identifiability, model, result, deviation_priors: bool):
+    from .observability import estimate_jointly
+
+    priors = True
+    if not deviation_priors:
+        hidden = [f.name for f in identifiability.findings[:-1] if not np.isfinite(f.joint_sigma)]
+        if hidden:
+            raise FixtureError(Location(str(plan.path)), f"--no-deviation-priors: {', '.join(hidden)} cannot be "
+                               "estimated from this plan and model (see the identifiability report)",
+                               "keep the station's measurements as priors, or use a plan with mountings "
+                               "or a lower-triangular K that observes them")
+        priors = [functions.parameter_names[-1]]  # the azimuth keeps its measurement
+    return estimate_jointly(tests, functions, model, noise_of(result), start=result, use_priors=priors)
+
+
+def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = None) -> tuple[Path, Path]:
+    """calibration.json (validated against its schema, with provenance) and report.md with its plots."""
+    from .report import provenance, write_calibration_json, write_report
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    origin = provenance(run.plan.station.name, run.plan.name, device_id)
+    write_calibration_json(out / "calibration.json", run.result, run.hashes, run.compensation, run.joint, origin)
+    report = write_report(out, run.result, run.hashes, run.compensation, comparison=run.comparison,
+                          identifiability=run.identifiability, joint=run.joint,
+                          title=f"Calibration: {run.plan.station.name}")
+    return out / "calibration.json", report

@@ -1,0 +1,166 @@
+"""Chains of elementary rotations, and the chain-level algebra that keeps closed forms small.
+
+A chain lists rotations in the order they are applied to the frame, from the outer frame inwards:
+`[r1, r2, r3]` gives `C = R3 R2 R1` (docs/conventions.md). Rotations are passive:
+
+    Rx(q) = [[1, 0, 0], [0, c, s], [0, -s, c]]   and likewise for y and z.
+
+`simplify_chain` rewrites a chain into an equal one with fewer, larger factors, using only exact
+identities of rotations, each cheap to apply and each an identity of matrices:
+
+* `R_a(p) R_a(q) = R_a(p + q)` (merge adjacent rotations about one axis; inverse pairs cancel);
+* `R_a(q) = I` for q = 0;
+* `R_a(q + k pi/2) = R_a(q) R_a(k pi/2)` (split off quarter turns), and a quarter turn P moved past
+  a rotation turns its axis: `R_u(q) P = P R_{P^T u}(q)`, so every quarter turn collects into one
+  signed permutation applied last. Rotations once separated by quarter turns then merge.
+
+This takes microseconds where `sympy.simplify` on the product takes seconds and stops finishing
+at about 8 rotations (docs/derivation.md has the measurements).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Iterable, Sequence
+
+import numpy as np
+import sympy as sp
+
+from ..attitude import elementary_from
+from ..model.rotation import Rotation, elementary
+
+AXES = ("x", "y", "z")
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+_HALF_PI = sp.pi / 2
+
+
+def product(chain: Sequence[Rotation]) -> sp.Matrix:
+    """`R_n ... R_1` of a chain, as a sympy matrix (no simplification beyond sympy's automatic one)."""
+    result = sp.eye(3)
+    for rotation in chain:
+        result = rotation.matrix() * result
+    return result
+
+
+def inverse_chain(chain: Sequence[Rotation]) -> list[Rotation]:
+    """The chain of the transpose: reversed order, negated angles."""
+    return [rotation.inverse() for rotation in reversed(chain)]
+
+
+# --- quarter turns: the 24 rotations that are signed permutation matrices -----------------------
+
+def _quarter_turns(angle: sp.Expr) -> tuple[int, sp.Expr]:
+    """Split `angle` into k quarter turns (k mod 4) and a remainder within +-45 deg of the rest."""
+    angle = sp.expand(angle)
+    constant, rest = angle.as_independent(*angle.free_symbols, as_Add=True) if angle.free_symbols else (angle, 0)
+    ratio = constant / _HALF_PI
+    if not ratio.is_Rational or ratio == 0:
+        return 0, angle
+    # Round half towards zero, so that +-45 deg stay as they are written.
+    magnitude = abs(ratio)
+    whole = sp.floor(magnitude) if magnitude - sp.floor(magnitude) <= sp.Rational(1, 2) else sp.ceiling(magnitude)
+    k = int(whole) * (1 if ratio > 0 else -1)
+    return k % 4, sp.expand(rest + constant - k * _HALF_PI)
+
+
+def _signed_permutation(axis: str, k: int) -> np.ndarray:
+    """The integer matrix of a passive rotation by k quarter turns about `axis`."""
+    c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][k % 4]
+    return np.array(elementary_from(axis, c, s, lambda rows: rows), dtype=int)
+
+
+def _turned_axis(p: np.ndarray, axis: str) -> tuple[str, int]:
+    """The axis `P^T e_axis` as (axis name, sign): where a rotation's axis goes when P moves past it."""
+    column = p.T[:, _AXIS_INDEX[axis]]
+    index = int(np.flatnonzero(column)[0])
+    return AXES[index], int(column[index])
+
+
+def _merge_adjacent(chain: Iterable[Rotation]) -> list[Rotation]:
+    merged: list[Rotation] = []
+    for rotation in chain:
+        if merged and merged[-1].axis == rotation.axis:
+            last = merged.pop()
+            rotation = Rotation(rotation.axis, sp.expand(last.angle + rotation.angle), last.location)
+        if sp.expand(rotation.angle) != 0:
+            merged.append(rotation)
+    return merged
+
+
+@dataclass(frozen=True)
+class SimpleChain:
+    """A chain in canonical form: `C = P * R_n ... R_1`, with P a signed permutation (det +1)."""
+
+    rotations: tuple[Rotation, ...]
+    permutation: tuple[tuple[int, ...], ...] = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+
+    def matrix(self) -> sp.Matrix:
+        return sp.Matrix(self.permutation) * product(self.rotations)
+
+    @property
+    def is_identity(self) -> bool:
+        return not self.rotations and self.permutation == ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+
+    def angles(self) -> list[sp.Expr]:
+        return [rotation.angle for rotation in self.rotations]
+
+    def __str__(self) -> str:
+        factors = [str(r) for r in reversed(self.rotations)]
+        if self.permutation != ((1, 0, 0), (0, 1, 0), (0, 0, 1)):
+            factors.insert(0, "P" + str([list(row) for row in self.permutation]).replace(" ", ""))
+        return " ".join(factors) if factors else "I"
+
+
+def simplify_chain(chain: Sequence[Rotation]) -> SimpleChain:
+    """The canonical form of a chain: quarter turns collected into one permutation, rotations merged."""
+    rotations = list(chain)
+    while True:
+        moved: list[Rotation] = []
+        p = np.eye(3, dtype=int)
+        # Scan in order of application, keeping C_k = P_k M_k with M_k free of quarter turns.
+        for rotation in rotations:
+            k, rest = _quarter_turns(rotation.angle)
+            if rest != 0:
+                axis, sign = _turned_axis(p, rotation.axis)
+                moved.append(Rotation(axis, sign * rest, rotation.location))
+            if k:
+                p = _signed_permutation(rotation.axis, k) @ p
+        merged = _merge_adjacent(moved)
+        if len(merged) == len(moved):
+            return SimpleChain(tuple(merged), tuple(tuple(int(v) for v in row) for row in p))
+        # A merge may have made a new quarter turn (-45 deg twice): scan again, with the
+        # permutation collected so far as quarter turns applied last.
+        rotations = merged + _permutation_as_rotations(p)
+
+
+def _permutation_as_rotations(p: np.ndarray) -> list[Rotation]:
+    """Elementary quarter turns whose product (in chain order) is the signed permutation `p`."""
+    for first in AXES:
+        for k1 in range(4):
+            for second in AXES:
+                for k2 in range(4):
+                    for third in AXES:
+                        for k3 in range(4):
+                            q = (_signed_permutation(third, k3) @ _signed_permutation(second, k2)
+                                 @ _signed_permutation(first, k1))
+                            if np.array_equal(q, p):
+                                return [Rotation(a, k * _HALF_PI) for a, k in
+                                        ((first, k1), (second, k2), (third, k3)) if k]
+    raise AssertionError("not a rotation")  # unreachable: every proper signed permutation is found
+
+
+def rate_axes(chain: Sequence[Rotation], variable: sp.Symbol) -> sp.Matrix:
+    """Angular velocity of the chain's last frame per unit rate of `variable`, in that frame.
+
+    For a passive chain `C = R_n ... R_1`, a rate of the k-th angle turns the frames after it about
+    their common axis: omega = sum_k (R_n ... R_{k+1}) e_k d(theta_k)/d(variable).
+    """
+    omega = sp.zeros(3, 1)
+    for k, rotation in enumerate(chain):
+        weight = sp.diff(rotation.angle, variable)
+        if weight == 0:
+            continue
+        unit = sp.zeros(3, 1)
+        unit[_AXIS_INDEX[rotation.axis]] = weight
+        omega += product(chain[k + 1:]) * unit
+    return omega

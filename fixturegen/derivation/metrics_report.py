@@ -1,0 +1,135 @@
+"""`fixturegen metrics`: the correction's quality metrics, its first-order form and the sweeps of
+the paper's Fig. 6 (trace, infinity-norm and rotation angle against each deviation)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from ..atomic import atomic_write
+from .derive import OMEGA
+from ..errors import FixtureError, Location
+from ..model.expr import parse_angle
+from .metrics import first_order, inf_norm, matrix_metrics, rotation_angle, sensitivities, trace
+from ..units import ARCSEC, DEG
+
+
+def parse_sweep(text: str, names: dict[str, sp.Symbol]) -> tuple[sp.Symbol, float, float]:
+    """`NAME=FROM:TO` with units, e.g. `alpha2=-1deg:1deg`."""
+    where = Location("--sweep", 0, 0, text.partition("=")[0])
+    name, sep, span = text.partition("=")
+    lo_text, colon, hi_text = span.partition(":")
+    if not sep or not colon:
+        raise FixtureError(where, f"{text!r} is not NAME=FROM:TO", "e.g. --sweep alpha2=-1deg:1deg")
+    if name not in names:
+        raise FixtureError(where, f"{name!r} is not a deviation of this fixture",
+                           f"valid: {', '.join(names) or 'none'}")
+    lo, hi = float(parse_angle(lo_text, {}, where)), float(parse_angle(hi_text, {}, where))
+    if not lo < hi:
+        raise FixtureError(where, "FROM must be smaller than TO", "e.g. alpha2=-1deg:1deg")
+    return names[name], lo, hi
+
+
+def sweep(fd, symbol: sp.Symbol, lo: float, hi: float, steps: int) -> dict:
+    """Metrics of C_B^X along one deviation, the others held at zero (their isolated effect)."""
+    symbols = fd.deviation_symbols
+    correction = sp.lambdify(symbols, fd.C_B_X, modules="numpy")
+    values = np.linspace(lo, hi, steps)
+    rows = {"trace": [], "inf_norm": [], "angle_arcsec": []}
+    for v in values:
+        c = np.array(correction(*[v if s == symbol else 0.0 for s in symbols]), dtype=float)
+        rows["trace"].append(trace(c))
+        rows["inf_norm"].append(inf_norm(c))
+        rows["angle_arcsec"].append(rotation_angle(c) / ARCSEC)
+    return {"deviation": symbol.name, "values_deg": (values / DEG).tolist(), **rows}
+
+
+def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    panels = [("trace", "trace of $C_B^X$ (ideal: 3)"), ("inf_norm", r"$\infty$-norm of $C_B^X$ (ideal: 1)"),
+              ("angle_arcsec", "rotation angle of $C_B^X$ (arcsec)")]
+    for ax, (key, label) in zip(axes, panels):
+        for s in sweeps:
+            ax.plot(s["values_deg"], s[key], label=f"{s['deviation']} (others 0)")
+        ax.set_xlabel("deviation (deg)")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        ax.legend()
+    fig.suptitle(title)
+    try:  # an interrupted run leaves no half-written PNG
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    finally:
+        plt.close(fig)
+
+
+def metrics_command(document, derivation, args) -> int:
+    station = document if document.kind == "station" else None
+    fd = derivation.fixture if station else derivation
+    fixture = fd.fixture
+    names = {d.name: d.symbol for d in fixture.deviations}
+    sweeps_requested = [parse_sweep(text, names) for text in (args.sweep or [])]
+    if args.plot and not sweeps_requested:
+        raise FixtureError(Location("--plot"), "nothing to plot", "add --sweep NAME=FROM:TO")
+    if args.plot and not Path(args.plot).parent.exists():
+        raise FixtureError(Location("--plot"), f"folder {Path(args.plot).parent} does not exist", "create it first")
+    measured = fixture.measured()
+    at_measured = np.array(fd.C_B_X.subs(measured).evalf(20), dtype=float)
+    linear = first_order(fd)
+    out = {
+        "file": str(args.path),
+        "at_measured": {"deviations_arcsec": {d.name: float(d.value) / ARCSEC for d in fixture.deviations},
+                        **matrix_metrics(at_measured)},
+        "first_order": {
+            "form": "C_B_X = I - [phi x], phi = J delta",
+            "J": {d["deviation"]: d["phi"] for d in linear.table()},
+            "remainder_bound": linear.remainder_bound,
+            "remainder_at_measured": linear.remainder_at_measured,
+            "ranges_deg": {d.name: [float(d.range[0]) / DEG, float(d.range[1]) / DEG] for d in fixture.deviations},
+        },
+    }
+    if station:
+        omega = sp.Symbol("Omega")  # print earth rate by name, not as the rational 7.292115e-5
+        out["sensitivity"] = {name: {k: [sp.sstr(e if k == "f_B" else omega * sp.factor_terms(sp.expand(e / OMEGA)))
+                                         for e in v] for k, v in by.items()}
+                              for name, by in sensitivities(derivation).items()}
+    sweeps = [sweep(fd, symbol, lo, hi, args.steps) for symbol, lo, hi in sweeps_requested]
+    if sweeps:
+        out["sweeps"] = sweeps
+    if args.plot:
+        plot_sweeps(sweeps, Path(args.plot), f"Correction matrix of '{fixture.name}' (the paper's Fig. 6)")
+        out["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return 0
+    m = out["at_measured"]
+    print(f"{args.path}: correction C_B_X at the measured deviations "
+          + ", ".join(f"{k} = {v:.1f} arcsec" for k, v in m["deviations_arcsec"].items()))
+    print(f"  trace      {m['trace']:.12f}   (ideal 3)")
+    print(f"  inf-norm   {m['inf_norm']:.12f}   (ideal 1)")
+    print(f"  angle      {m['angle_arcsec']:.3f} arcsec")
+    print("  first order: C_B_X = I - [phi x], phi = J delta, with J columns (rad/rad):")
+    for name, column in out["first_order"]["J"].items():
+        print(f"    {name:>8}: [{', '.join(f'{v:+.6f}' for v in column)}]")
+    print(f"  first-order error: {linear.remainder_at_measured:.3g} at the measured values, "
+          f"<= {linear.remainder_bound:.3g} over the declared ranges (sampled, element max)")
+    if station:
+        print("  sensitivity of f_B (m/s^2 per rad) and w_B (rad/s per rad) at zero deviations:")
+        for name, by in out["sensitivity"].items():
+            for key, values in by.items():
+                print(f"    d{key}/d{name} = [{'; '.join(values)}]")
+    for s in sweeps:
+        print(f"  sweep {s['deviation']} {s['values_deg'][0]:g}..{s['values_deg'][-1]:g} deg: trace "
+              f"{min(s['trace']):.9f}..{max(s['trace']):.9f}, inf-norm {min(s['inf_norm']):.9f}.."
+              f"{max(s['inf_norm']):.9f}, angle up to {max(s['angle_arcsec']):.1f} arcsec")
+    if args.plot:
+        print(f"  plot: {args.plot}")
+    return 0

@@ -1,0 +1,538 @@
+"""The YAML model: turntables, fixtures and stations, parsed with line numbers and validated.
+
+Three kinds of document (docs/fixture-format.md): a *turntable* (chain C_N^T over `tilt` and `A`),
+a *fixture* (chain T -> B over `index` and deviations, optional correction chain from B) and a
+*station* (turntable + fixture + site + table azimuth). Structure is checked against the JSON
+Schemas in `fixturegen/schema/`; meaning (units, symbols, names, references) is checked here.
+Every error names the file, line, column and field, and what would be valid.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Union
+
+import jsonschema
+import referencing
+import sympy as sp
+from ruamel.yaml import YAML
+from ruamel.yaml.comments import CommentedMap, CommentedSeq
+from ruamel.yaml.error import MarkedYAMLError
+from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScalarString
+
+from .. import earth, resources
+from .rotation import Rotation
+from ..errors import FixtureError, Location
+from .expr import FUNCTIONS, parse_angle, parse_number
+from .symbols import AZIMUTH, INDEX, RESERVED_NAMES, TILT
+from ..units import ACCELERATION_UNITS, ANGLE_UNITS, LENGTH_UNITS, valid_units
+
+KINDS = ("turntable", "fixture", "station")
+
+
+# --- the documents ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Deviation:
+    """A measured deviation angle of a fixture (radians, exact), with its 1-sigma uncertainty."""
+
+    name: str
+    symbol: sp.Symbol
+    value: sp.Expr
+    sigma: sp.Expr
+    range: tuple[sp.Expr, sp.Expr]
+    sign_convention: str
+    description: str
+    location: Location
+
+
+@dataclass(frozen=True)
+class Invariant:
+    """A property a file declares about its matrices, checked by `fixturegen verify`."""
+
+    name: str
+    description: str
+    matrix: str | None
+    independent_of: tuple[str, ...] = ()
+    equals: tuple[tuple[sp.Expr, ...], ...] | None = None
+    zero: str | None = None
+    at: dict[sp.Symbol, sp.Expr] = field(default_factory=dict)
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class Turntable:
+    name: str
+    description: str
+    chain: tuple[Rotation, ...]
+    path: Path
+    sources: tuple[Path, ...]
+    kind: str = "turntable"
+
+
+@dataclass(frozen=True)
+class Fixture:
+    name: str
+    description: str
+    chain: tuple[Rotation, ...]
+    correction: tuple[Rotation, ...]
+    deviations: tuple[Deviation, ...]
+    invariants: tuple[Invariant, ...]
+    path: Path
+    sources: tuple[Path, ...]
+    kind: str = "fixture"
+
+    def symbols(self) -> dict[str, sp.Symbol]:
+        """Names an expression in this file may use: `index` and the deviations."""
+        return {"index": INDEX, **{d.name: d.symbol for d in self.deviations}}
+
+    def measured(self) -> dict[sp.Symbol, sp.Expr]:
+        return {d.symbol: d.value for d in self.deviations}
+
+
+@dataclass(frozen=True)
+class Site:
+    name: str
+    description: str
+    latitude: sp.Expr  # rad, exact
+    longitude: sp.Expr | None
+    height: sp.Expr  # m
+    g_measured: sp.Expr | None  # m/s^2
+
+    @property
+    def g(self) -> float:
+        """Local gravity: the measured value when given, else WGS-84 normal gravity (conventions.md)."""
+        if self.g_measured is not None:
+            return float(self.g_measured)
+        return float(earth.normal_gravity(float(self.latitude), float(self.height)))
+
+
+@dataclass(frozen=True)
+class Station:
+    name: str
+    description: str
+    turntable: Turntable
+    fixture: Fixture
+    site: Site
+    azimuth: sp.Expr
+    azimuth_sigma: sp.Expr
+    invariants: tuple[Invariant, ...]
+    path: Path
+    sources: tuple[Path, ...]
+    kind: str = "station"
+
+    def symbols(self) -> dict[str, sp.Symbol]:
+        return {"tilt": TILT, "A": AZIMUTH, **self.fixture.symbols()}
+
+    def source_hash(self) -> str:
+        return source_hash(self.sources)
+
+
+Document = Union[Turntable, Fixture, Station]
+
+
+def source_hash(paths) -> str:
+    """SHA-256 over the bytes of the given files, in order (names excluded: machine-independent).
+
+    Read in 1 MiB chunks, so that hashing a large recording does not hold it in memory."""
+    digest = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as handle:
+            for chunk in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(chunk)
+    return digest.hexdigest()
+
+
+def file_hash(path: str | Path) -> str:
+    """SHA-256 of one file's bytes (plan and recording hashes in calibration.json and the calibrators)."""
+    return source_hash([path])
+
+
+# --- reading YAML with positions ----------------------------------------------------------------
+
+class _Node:
+    """A YAML mapping with its file, for locating fields and values in error messages."""
+
+    def __init__(self, data: CommentedMap, path: Path, field_path: str = ""):
+        self.data = data
+        self.path = path
+        self.field_path = field_path
+
+    def field_name(self, key: str | int) -> str:
+        if isinstance(key, int):
+            return f"{self.field_path}[{key}]"
+        return f"{self.field_path}.{key}" if self.field_path else key
+
+    def key_location(self, key: str) -> Location:
+        line, column = self.data.lc.key(key)
+        return Location(self.path, line + 1, column + 1, self.field_name(key))
+
+    def value_location(self, key: str | int) -> Location:
+        if isinstance(self.data, CommentedSeq):
+            line, column = self.data.lc.item(key)
+        else:
+            line, column = self.data.lc.value(key)
+        value = self.data[key]
+        quoted = isinstance(value, (DoubleQuotedScalarString, SingleQuotedScalarString))
+        return Location(self.path, line + 1, column + 1 + int(quoted), self.field_name(key))
+
+    def here(self) -> Location:
+        return Location(self.path, self.data.lc.line + 1, self.data.lc.col + 1, self.field_path)
+
+    def child(self, key: str | int) -> "_Node":
+        return _Node(self.data[key], self.path, self.field_name(key))
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.data.get(key, default)
+
+
+def _read_yaml(path: Path, referenced_from: Location | None, kinds: tuple[str, ...] = KINDS) -> CommentedMap:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FixtureError(referenced_from or Location(path), f"file not found: {path}",
+                           "give a path relative to the file that refers to it") from None
+    except (IsADirectoryError, UnicodeDecodeError) as exc:
+        raise FixtureError(referenced_from or Location(path), f"cannot read {path}: {exc}",
+                           "give a UTF-8 YAML file") from None
+    yaml = YAML(typ="rt")
+    yaml.preserve_quotes = True
+    try:
+        data = yaml.load(text)
+    except MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        problem = " ".join(part for part in (exc.context, exc.problem) if part)
+        raise FixtureError(Location(path, mark.line + 1, mark.column + 1), f"YAML syntax error: {problem}",
+                           "fix the YAML syntax (indentation, quotes, brackets, one value per key)") from None
+    if not isinstance(data, CommentedMap):
+        raise FixtureError(Location(path, 1, 1), "the file is not a YAML mapping",
+                           f"start with 'kind: {'|'.join(kinds)}' and 'name: ...'")
+    return data
+
+
+@lru_cache(maxsize=None)
+def _validator(kind: str) -> jsonschema.Draft202012Validator:
+    registered = []
+    for schema_file in sorted(resources.schema_dir().glob("*.json")):
+        schema = json.loads(schema_file.read_text())
+        registered.append((schema["$id"], referencing.Resource.from_contents(schema)))
+    registry = referencing.Registry().with_resources(registered)
+    schema = json.loads((resources.schema_dir() / f"{kind}.json").read_text())
+    return jsonschema.Draft202012Validator(schema, registry=registry)
+
+
+def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureError:
+    """Turn a JSON-Schema error into `file:line:col: field: problem; what would be valid`."""
+    node, keys = root, list(error.absolute_path)
+    for key in keys[:-1]:
+        node = node.child(key)
+    last = keys[-1] if keys else None
+    target = node.child(last) if last is not None and isinstance(node.data[last], (CommentedMap, CommentedSeq)) \
+        else None
+    where = (target.here() if target is not None else node.value_location(last)) if last is not None else node.here()
+    schema, validator = error.schema, error.validator
+    if validator == "additionalProperties":
+        container = target or node
+        allowed = sorted(schema.get("properties", {}))
+        unknown = [k for k in container.data if k not in allowed]
+        return FixtureError(container.key_location(unknown[0]), f"unknown key {unknown[0]!r}",
+                            f"valid keys here: {', '.join(allowed)}")
+    if validator == "required":
+        missing = re.findall(r"'([^']+)' is a required property", error.message)[0]
+        container = target or node
+        what = f"missing key {missing!r}"
+        hint = {"value": "give the measured value with a unit, e.g. 'value: 0.268 deg'",
+                "sigma": "give the 1-sigma uncertainty with a unit, e.g. 'sigma: 5 arcsec'",
+                "sign_convention": "say in words which way is positive"}.get(missing, f"add '{missing}:'")
+        return FixtureError(container.here(), what, hint)
+    if "propertyNames" in error.relative_schema_path:
+        container = target or node
+        bad = [k for k in container.data if k not in ("x", "y", "z")]
+        location = container.key_location(bad[0]) if bad else container.here()
+        return FixtureError(location, f"unknown axis {bad[0] if bad else error.instance!r}",
+                            "valid axes: x, y, z (write '- z: index')")
+    if validator == "minItems" and error.instance == []:
+        return FixtureError(where, "empty list", "list at least one rotation, e.g. '- z: index'"
+                            if keys and keys[-1] in ("chain", "correction") else "give at least one item")
+    if validator in ("minProperties", "maxProperties") and "rotation" in json.dumps(schema.get("description", "")):
+        return FixtureError(where, "a rotation needs exactly one axis", "write one list item per rotation: '- x: tilt'")
+    if validator == "const":
+        return FixtureError(where, f"{error.instance!r} is not valid here", f"expected {schema['const']!r}")
+    if validator == "enum":
+        return FixtureError(where, f"{error.instance!r} is not valid here",
+                            f"valid: {', '.join(map(str, schema['enum']))}")
+    if validator == "type":
+        wanted = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
+        return FixtureError(where, f"expected {' or '.join(wanted)}, got {_yaml_type(error.instance)}",
+                            schema.get("description", f"give a {wanted[0]}"))
+    if validator == "pattern":
+        return FixtureError(where, f"{error.instance!r} is not a valid name", schema.get("description", ""))
+    if validator == "oneOf":
+        return FixtureError(where, "an invariant needs exactly one check",
+                            "give 'matrix' with 'independent_of' or with 'equals', or give 'zero' (with 'at')")
+    return FixtureError(where, error.message, schema.get("description", ""))
+
+
+def _yaml_type(value: Any) -> str:
+    """The JSON-Schema word for a loaded YAML value (not ruamel's class names such as ScalarFloat)."""
+    if isinstance(value, bool):
+        return "boolean"
+    if value is None:
+        return "null"
+    for kind, word in ((int, "integer"), (float, "number"), (str, "string"), (dict, "object"), (list, "array")):
+        if isinstance(value, kind):
+            return word
+    return type(value).__name__
+
+
+def _validate(kind: str, root: _Node) -> None:
+    errors = list(_validator(kind).iter_errors(root.data))
+    if not errors:
+        return
+    # Report the error that stands first in the file, deepest first where two share a place.
+    found = [_schema_error(e, root) for e in errors]
+    found.sort(key=lambda e: (e.location.line, e.location.column) if e.location else (0, 0))
+    raise found[0]
+
+
+# --- meaning -----------------------------------------------------------------------------------
+
+def _chain(node: _Node, key: str, symbols: dict[str, sp.Symbol]) -> tuple[Rotation, ...]:
+    chain_node = node.child(key)
+    rotations = []
+    for i in range(len(chain_node.data)):
+        item = chain_node.child(i)
+        (axis, text), = item.data.items()
+        location = item.value_location(axis)
+        rotations.append(Rotation(axis, parse_angle(text, symbols, location), location))
+    return tuple(rotations)
+
+
+def _numeric_angle(node: _Node, key: str | int, what: str) -> sp.Expr:
+    """A plain angle value with a unit (no symbols): deviation values, sigmas, latitude."""
+    location = node.value_location(key)
+    text = node.data[key]
+    if isinstance(text, str) and re.search(r"[A-Za-z_]", text):
+        words = [w for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text) if w not in ANGLE_UNITS]
+        if words:
+            raise FixtureError(location, f"{what} {text!r} is not a number",
+                               f"write a number with an angle unit ({valid_units('angle')}), e.g. '0.268 deg'")
+    return parse_angle(text, {}, location)
+
+
+def _quantity(node: _Node, key: str, units: dict[str, sp.Expr], kind: str, example: str) -> sp.Expr:
+    location = node.value_location(key)
+    text = str(node.data[key]).strip()
+    match = re.fullmatch(r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S*)", text)
+    if not match:
+        raise FixtureError(location, f"{text!r} is not a number with a unit", f"e.g. {example!r}")
+    number, unit = match.groups()
+    if not unit:
+        raise FixtureError(location, f"{kind} without unit: {text!r}", f"valid units: {valid_units(kind)}")
+    if unit not in units:
+        raise FixtureError(location, f"unknown unit {unit!r}", f"valid {kind} units: {valid_units(kind)}")
+    return sp.Rational(number) * units[unit]
+
+
+def _check_name(node: _Node, key: str, seen: dict[str, Location], what: str) -> str:
+    name = node.data[key]
+    location = node.value_location(key)
+    if name in RESERVED_NAMES or name in ANGLE_UNITS or name in FUNCTIONS:
+        raise FixtureError(location, f"{what} name {name!r} is reserved",
+                           f"choose a name other than {', '.join(sorted(RESERVED_NAMES | set(ANGLE_UNITS) | set(FUNCTIONS)))}")
+    if name in seen:
+        raise FixtureError(location, f"duplicate {what} name {name!r} (first at line {seen[name].line})",
+                           f"give every {what} its own name")
+    seen[name] = location
+    return name
+
+
+def _deviations(root: _Node) -> tuple[Deviation, ...]:
+    seen: dict[str, Location] = {}
+    deviations = []
+    node = root.child("deviations")
+    for i in range(len(node.data)):
+        item = node.child(i)
+        name = _check_name(item, "name", seen, "deviation")
+        value = _numeric_angle(item, "value", f"deviation {name!r} value")
+        sigma = _numeric_angle(item, "sigma", f"deviation {name!r} sigma")
+        if sigma < 0:
+            raise FixtureError(item.value_location("sigma"), "negative uncertainty", "give sigma >= 0")
+        if "range" in item.data:
+            ranges = item.child("range")
+            lo, hi = (_numeric_angle(ranges, k, f"deviation {name!r} range") for k in (0, 1))
+            if not lo < hi:
+                raise FixtureError(ranges.here(), "range must be [low, high] with low < high", "e.g. [-1 deg, 1 deg]")
+        else:  # the measured value and three sigma either side of zero
+            half = abs(value) + 3 * sigma
+            lo, hi = (-half, half) if half != 0 else (-sp.pi / 180, sp.pi / 180)
+        deviations.append(Deviation(name, sp.Symbol(name, real=True), value, sigma, (lo, hi),
+                                    str(item.get("sign_convention")), str(item.get("description", "")),
+                                    item.here()))
+    return tuple(deviations)
+
+
+_OUTPUT_ELEMENT = re.compile(r"^(?P<name>f_B|w_B|C_[A-Z]_[A-Z])\[(?P<i>[0-2])\](?:\[(?P<j>[0-2])\])?$")
+
+
+def _is_output_element(name: str, two_indices: bool, matrices: tuple[str, ...]) -> bool:
+    """`f_B[i]`, `w_B[i]` (stations only) or `M[i][j]` with M a matrix derived for this kind of file."""
+    if name in ("f_B", "w_B"):
+        return not two_indices and "C_N_X" in matrices
+    return two_indices and name in matrices
+
+
+def _invariants(root: _Node, symbols: dict[str, sp.Symbol], matrices: tuple[str, ...]) -> tuple[Invariant, ...]:
+    if "invariants" not in root.data:
+        return ()
+    node = root.child("invariants")
+    seen: dict[str, Location] = {}
+    result = []
+    for i in range(len(node.data)):
+        item = node.child(i)
+        name = str(item.data["name"])
+        if name in seen:
+            raise FixtureError(item.value_location("name"), f"duplicate invariant name {name!r}",
+                               "give every invariant its own name")
+        seen[name] = item.value_location("name")
+        matrix = item.get("matrix")
+        if matrix is not None and matrix not in matrices:
+            raise FixtureError(item.value_location("matrix"), f"matrix {matrix!r} is not derived for this file",
+                               f"valid here: {', '.join(matrices)}")
+        independent = tuple(item.get("independent_of") or ())
+        for j, var in enumerate(independent):
+            if var not in symbols and var not in ("tilt", "A", "lat", "g"):
+                raise FixtureError(item.child("independent_of").value_location(j), f"undefined symbol {var!r}",
+                                   f"defined here: {', '.join(sorted(symbols))}")
+        equals = None
+        if "equals" in item.data:
+            rows = item.child("equals")
+            equals = tuple(tuple(parse_number(rows.child(r).data[c], symbols, rows.child(r).value_location(c))
+                                 for c in range(3)) for r in range(3))
+        zero = item.get("zero")
+        if zero is not None:
+            match = _OUTPUT_ELEMENT.match(str(zero))
+            if not match or not _is_output_element(match["name"], match["j"] is not None, matrices):
+                outputs = "f_B[i], w_B[i] or " if "C_N_X" in matrices else ""
+                raise FixtureError(item.value_location("zero"), f"{zero!r} is not an output element here",
+                                   f"write {outputs}M[i][j] with M one of {', '.join(matrices)}, i, j in 0..2")
+        at = {}
+        if "at" in item.data:
+            at_node = item.child("at")
+            for var in at_node.data:
+                if var not in symbols:
+                    raise FixtureError(at_node.key_location(var), f"undefined symbol {var!r}",
+                                       f"defined here: {', '.join(sorted(symbols))}")
+                at[symbols[var]] = parse_angle(at_node.data[var], {}, at_node.value_location(var))
+        result.append(Invariant(name, str(item.get("description", "")), matrix, independent, equals,
+                                zero, at, item.here()))
+    return tuple(result)
+
+
+FIXTURE_MATRICES = ("C_T_B", "C_B_T", "C_T_X", "C_X_T", "C_B_X", "C_X_B")
+STATION_MATRICES = FIXTURE_MATRICES + ("C_N_T", "C_T_N", "C_N_X", "C_X_N")
+
+
+def _load_turntable(root: _Node, path: Path, sources: tuple[Path, ...]) -> Turntable:
+    chain = _chain(root, "chain", {"tilt": TILT, "A": AZIMUTH})
+    return Turntable(root.data["name"], str(root.get("description", "")), chain, path, sources)
+
+
+def _load_fixture(root: _Node, path: Path, sources: tuple[Path, ...]) -> Fixture:
+    deviations = _deviations(root)
+    symbols = {"index": INDEX, **{d.name: d.symbol for d in deviations}}
+    chain = _chain(root, "chain", symbols)
+    correction = _chain(root, "correction", symbols) if "correction" in root.data else ()
+    invariants = _invariants(root, {**symbols, "tilt": TILT, "A": AZIMUTH}, FIXTURE_MATRICES)
+    return Fixture(root.data["name"], str(root.get("description", "")), chain, correction, deviations,
+                   invariants, path, sources)
+
+
+def _reference(root: _Node, key: str, kind: str, stack: tuple[Path, ...]) -> Document:
+    location = root.value_location(key)
+    target = (root.path.parent / str(root.data[key])).resolve()
+    if target in stack:
+        cycle = " -> ".join(p.name for p in stack + (target,))
+        raise FixtureError(location, f"circular reference: {cycle}", f"refer to a {kind} file, not back up the chain")
+    document = _load(target, location, stack)
+    if document.kind != kind:
+        raise FixtureError(location, f"{root.data[key]!r} is a {document.kind} file", f"refer to a {kind} file")
+    return document
+
+
+def _load_station(root: _Node, path: Path, stack: tuple[Path, ...]) -> Station:
+    turntable = _reference(root, "turntable", "turntable", stack)
+    fixture = _reference(root, "fixture", "fixture", stack)
+    site_node = root.child("site")
+    latitude = _numeric_angle(site_node, "latitude", "latitude")
+    if not -sp.pi / 2 <= latitude <= sp.pi / 2:
+        raise FixtureError(site_node.value_location("latitude"), "latitude out of range", "between -90 deg and 90 deg")
+    longitude = _numeric_angle(site_node, "longitude", "longitude") if "longitude" in site_node.data else None
+    height = _quantity(site_node, "height", LENGTH_UNITS, "length", "1200 m")
+    g = _quantity(site_node, "g", ACCELERATION_UNITS, "acceleration", "9.7965 m/s^2") if "g" in site_node.data \
+        else None
+    if g is not None and not 9.7 < g < 9.9:
+        raise FixtureError(site_node.value_location("g"), f"gravity {float(g)} m/s^2 is not a value on earth",
+                           "give local gravity in m/s^2, between 9.7 and 9.9")
+    site = Site(str(site_node.data["name"]), str(site_node.get("description", "")), latitude, longitude, height, g)
+    azimuth_node = root.child("azimuth")
+    azimuth = _numeric_angle(azimuth_node, "value", "azimuth")
+    azimuth_sigma = _numeric_angle(azimuth_node, "sigma", "azimuth sigma")
+    symbols = {"tilt": TILT, "A": AZIMUTH, **fixture.symbols()}
+    invariants = _invariants(root, symbols, STATION_MATRICES)
+    sources = (path,) + turntable.sources + fixture.sources
+    return Station(root.data["name"], str(root.get("description", "")), turntable, fixture, site, azimuth,
+                   azimuth_sigma, invariants, path, sources)
+
+
+def _load(path: Path, referenced_from: Location | None, stack: tuple[Path, ...]) -> Document:
+    path = Path(path).resolve() if referenced_from is not None else Path(path)
+    data = _read_yaml(path, referenced_from)
+    root = _Node(data, _display(path))
+    kind = data.get("kind")
+    if kind not in KINDS:
+        location = root.value_location("kind") if "kind" in data else root.here()
+        if kind in ("plan", "truth"):  # real files, read by other commands
+            raise FixtureError(location, f"a {kind} file is not a turntable, fixture or station",
+                               "give it to 'fixturegen simulate' or 'fixturegen calibrate'; verify its station file")
+        raise FixtureError(location, f"unknown document kind {kind!r}" if kind else "missing key 'kind'",
+                           f"valid kinds: {', '.join(KINDS)}")
+    _validate(kind, root)
+    sources = (path,)
+    if kind == "turntable":
+        return _load_turntable(root, path, sources)
+    if kind == "fixture":
+        return _load_fixture(root, path, sources)
+    return _load_station(root, path, stack + (Path(path).resolve(),))
+
+
+def _display(path: Path) -> Path:
+    """The path as the user would type it: relative to the working directory when inside it."""
+    try:
+        return Path(path).resolve().relative_to(Path.cwd())
+    except ValueError:
+        return Path(path)
+
+
+def load(path: str | Path) -> Document:
+    """Load and check a turntable, fixture or station file. Raises FixtureError on bad input."""
+    return _load(Path(path), None, ())
+
+
+def load_station(path: str | Path) -> Station:
+    document = load(path)
+    if document.kind != "station":
+        raise FixtureError(Location(path), f"this is a {document.kind} file", "give a station file")
+    return document
+
+
+def find_stations(root: str | Path) -> list[Path]:
+    """Every station file below `root`, sorted by path so that runs are deterministic."""
+    from ..workspace import documents_below
+
+    return documents_below(Path(root), ("station",))
