@@ -11,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from fixturegen import earth
+import wgs84
+
 from fixturegen.navigation.alignment import (
     DEG_PER_HOUR,
     coarse_alignment,
@@ -27,7 +28,7 @@ from fixturegen.units import ARCMIN, DEG
 LAT = 35.7 * DEG
 HEIGHT = 1200.0
 G = local_gravity(LAT, HEIGHT)
-OMEGA_COS_LAT = earth.OMEGA_IE * math.cos(LAT)
+OMEGA_COS_LAT = wgs84.OMEGA_IE * math.cos(LAT)
 
 
 def wrap(angle):
@@ -80,7 +81,7 @@ def test_east_gyro_bias_gives_exactly_the_predicted_heading_error():
     # The east bias is absorbed into heading; all it leaves on the observable gyro errors is the
     # second-order growth of the horizontal rate, hypot(Omega cos lat, eps) - Omega cos lat.
     assert fine.gyro_error_north == pytest.approx(math.hypot(OMEGA_COS_LAT, eps_east) - OMEGA_COS_LAT, rel=1e-4)
-    assert abs(fine.gyro_error_down) < 1e-12 * earth.OMEGA_IE
+    assert abs(fine.gyro_error_down) < 1e-12 * wgs84.OMEGA_IE
 
 
 def test_horizontal_accelerometer_bias_is_absorbed_as_tilt_and_heading():
@@ -175,4 +176,4 @@ def test_alignment_with_an_east_gyro_bias_leaves_no_east_residual():
 
 def test_rejects_a_polar_record():
     with pytest.raises(ValueError):
-        coarse_alignment(np.array([0.0, 0.0, -earth.OMEGA_IE]), np.array([0.0, 0.0, -G]))
+        coarse_alignment(np.array([0.0, 0.0, -wgs84.OMEGA_IE]), np.array([0.0, 0.0, -G]))

@@ -6,15 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import wgs84
 from conftest import STATIONS
 import fixturegen as fg
 from fixturegen import earth
 from fixturegen.calibration.estimator import regressors
 
-#: WGS-84 (NIMA TR8350.2, 3rd ed., Table 3.1): earth rotation rate, rad/s.
-WGS84_OMEGA = 7.292115e-5
-#: WGS-84 normal gravity at the equator and at the poles (NIMA TR8350.2, Table 3.4), m/s^2.
-GAMMA_EQUATOR, GAMMA_POLE = 9.7803253359, 9.8321849378
+WGS84_OMEGA = wgs84.OMEGA_IE
+GAMMA_EQUATOR, GAMMA_POLE = wgs84.GAMMA_EQUATOR, wgs84.GAMMA_POLE
 #: The standard free-air gradient of normal gravity, 0.3086 mGal/m.
 FREE_AIR = 0.3086e-5
 
@@ -49,14 +48,8 @@ def test_reference_earth_rate_and_gravity_have_the_published_magnitudes(station)
         assert np.linalg.norm(values["w_B"]) == pytest.approx(WGS84_OMEGA, rel=1e-12)
         g = np.linalg.norm(values["f_B"])
         if site_g is None:
-            # flat.yaml: latitude 35.7 deg, height 1200 m, no measured g: the WGS-84 formula, written here.
-            lat, h = np.radians(35.7), 1200.0
-            a, f, m, e2 = 6378137.0, 1 / 298.257223563, 0.00344978650684, 6.69437999014e-3
-            s2 = np.sin(lat) ** 2
-            k = 0.00193185265241
-            gamma0 = GAMMA_EQUATOR * (1 + k * s2) / np.sqrt(1 - e2 * s2)
-            site = gamma0 * (1 - 2 / a * (1 + f + m - 2 * f * s2) * h + 3 * h * h / a / a)
-            assert g == pytest.approx(site, rel=1e-10)
+            # flat.yaml: latitude 35.7 deg, height 1200 m, no measured g: the WGS-84 formula (tests/wgs84.py).
+            assert g == pytest.approx(wgs84.normal_gravity(np.radians(35.7), 1200.0), rel=1e-10)
         else:
             assert g == pytest.approx(site_g, rel=1e-12)
 

@@ -6,31 +6,15 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from rotations import rx, ry, rz
+import wgs84
 from conftest import FIXTURES
 from fixturegen.derivation.chain import Rotation, product, simplify_chain
 from fixturegen.derivation.derive import derive
-from fixturegen.earth import OMEGA_IE, normal_gravity
 from fixturegen.model.documents import load
 from fixturegen.model.symbols import INDEX, TILT
 
 DEG = np.pi / 180
-
-
-# Elementary passive rotations written out again here, from docs/conventions.md, so that the tests
-# do not share code with what they test.
-def rx(q):
-    c, s = np.cos(q), np.sin(q)
-    return np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
-
-
-def ry(q):
-    c, s = np.cos(q), np.sin(q)
-    return np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
-
-
-def rz(q):
-    c, s = np.cos(q), np.sin(q)
-    return np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
 
 
 def flat():
@@ -98,10 +82,10 @@ def test_full_dcm_and_references_match_independent_products(station):
         expected = c_t_x @ c_n_t
         args = [v[s.name] for s in sd.inputs]
         g_n = np.array([0, 0, v["g"]])
-        w_n = OMEGA_IE * np.array([np.cos(v["lat"]), 0, -np.sin(v["lat"])])
+        w_n = wgs84.OMEGA_IE * np.array([np.cos(v["lat"]), 0, -np.sin(v["lat"])])
         worst = max(worst, np.abs(np.array(c_n_x(*args)) - expected).max(),
                     np.abs(np.array(f_b(*args)).ravel() + expected @ g_n).max() / 10,
-                    np.abs(np.array(w_b(*args)).ravel() - expected @ w_n).max() / OMEGA_IE)
+                    np.abs(np.array(w_b(*args)).ravel() - expected @ w_n).max() / wgs84.OMEGA_IE)
     assert worst < 1e-14
 
 
@@ -146,7 +130,7 @@ def test_rate_axes_match_numeric_derivative_of_the_dcm():
 def test_station_gravity_is_measured_or_normal():
     assert special45().station.site.g == pytest.approx(9.79573, abs=0)
     site = flat().station.site
-    assert site.g == pytest.approx(normal_gravity(35.7 * DEG, 1200.0), abs=1e-12)
+    assert site.g == pytest.approx(wgs84.normal_gravity(35.7 * DEG, 1200.0), abs=1e-12)
 
 
 @pytest.mark.parametrize("n", range(2, 13))

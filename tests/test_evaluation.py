@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
+import wgs84
 from conftest import PLANS, TRUTHS
-from fixturegen import earth
 from fixturegen.calibration.estimator import CalibrationModel
 from fixturegen.paper.evaluation import (analytic_values, calibrate_both, correction_rotation, navigate_with_coefficients,
                                    schuler_tilt_position, self_aligned_states, shortened_plan, table2_alignments)
@@ -84,7 +84,7 @@ def test_table2_heading_effect_is_earth_rate_times_sin_18_arcmin_on_the_east_axi
     alignments = table2_alignments(plan, truth, pair.compensated.imu_model(), [21, 22], tilt, index, 5.0, d)
     c_n_b = true_reference_models(plan, truth)["default"].dcm(tilt, index)[0]
     lat = float(plan.station.site.latitude)
-    horizontal = earth.OMEGA_IE * math.cos(lat)
+    horizontal = wgs84.OMEGA_IE * math.cos(lat)
     expected_ned = np.array([horizontal * (1 - math.cos(d)), horizontal * math.sin(d), 0.0])
     expected = c_n_b @ expected_ned
     assert horizontal * math.sin(d) / DEG_PER_HOUR == pytest.approx(0.0640, abs=5e-5)

@@ -52,7 +52,7 @@ def test_the_wheel_carries_templates_schemas_and_examples_and_the_sdist_no_tests
     _, _, wheel, sdist = installed
     names = set(zipfile.ZipFile(wheel).namelist())
     for member in ("fixturegen/templates/c/header.h.j2", "fixturegen/templates/shared/macros.j2",
-                   "fixturegen/schema/station.json", "fixturegen/schema/calibration.json",
+                   "fixturegen/model/schema/station.json", "fixturegen/model/schema/calibration.json",
                    "fixturegen/examples/stations/special45.yaml", "fixturegen/examples/plans/standard_flat.yaml",
                    "fixturegen/examples/truth/paper_special45.yaml"):
         assert member in names

@@ -7,6 +7,7 @@ estimator on bin means drawn with their exact white-noise distribution, and the 
 """
 
 import json
+import re
 
 import numpy as np
 import pytest

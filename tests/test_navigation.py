@@ -23,6 +23,8 @@ import math
 import numpy as np
 import pytest
 
+import wgs84
+
 from fixturegen import earth
 from fixturegen.attitude import (
     dcm_from_euler,
@@ -57,7 +59,7 @@ def static_record(c_n_b, seconds, rate_hz, gyro_bias_n=(0.0, 0.0, 0.0), accel_bi
 
 
 def schuler_frequency():
-    g = earth.normal_gravity(LAT, HEIGHT)
+    g = wgs84.normal_gravity(LAT, HEIGHT)
     r_n, _ = earth.radii_of_curvature(LAT)
     return math.sqrt(g / (r_n + HEIGHT)), r_n + HEIGHT
 
@@ -137,7 +139,7 @@ def test_measured_gravity_is_used_where_the_imu_senses_it():
 
 def test_north_accelerometer_bias_follows_the_schuler_solution():
     omega_s, _ = schuler_frequency()
-    bias = 100e-6 * earth.normal_gravity(LAT, HEIGHT)  # 100 micro-g along North
+    bias = 100e-6 * wgs84.normal_gravity(LAT, HEIGHT)  # 100 micro-g along North
     gyro, accel, dt = static_record(ATTITUDE, 300.0, 100.0, accel_bias_n=(bias, 0.0, 0.0))
     result = navigate(InitialState(LAT, LON, HEIGHT, ATTITUDE), gyro, accel, dt)
     t = result.time
@@ -149,12 +151,12 @@ def test_north_accelerometer_bias_follows_the_schuler_solution():
 
 def test_north_velocity_error_couples_into_east_through_coriolis():
     omega_s, _ = schuler_frequency()
-    bias = 100e-6 * earth.normal_gravity(LAT, HEIGHT)
+    bias = 100e-6 * wgs84.normal_gravity(LAT, HEIGHT)
     gyro, accel, dt = static_record(ATTITUDE, 300.0, 100.0, accel_bias_n=(bias, 0.0, 0.0))
     result = navigate(InitialState(LAT, LON, HEIGHT, ATTITUDE), gyro, accel, dt)
     t = result.time
     east = result.position_error_ned()[:, 1]
-    omega_sin_lat = earth.OMEGA_IE * math.sin(LAT)
+    omega_sin_lat = wgs84.OMEGA_IE * math.sin(LAT)
     expected = omega_sin_lat * bias / omega_s**2 * (np.sin(omega_s * t) / omega_s - t * np.cos(omega_s * t))
     # Earth-rate coupling of the attitude error adds a relative (omega_s t)^2/40-order term: 1 %.
     np.testing.assert_allclose(east, expected, rtol=0, atol=1e-2 * expected[-1])
@@ -176,7 +178,7 @@ def test_free_vertical_channel_diverges_as_documented_and_hold_height_stops_it()
     up_bias = 1e-4  # m/s^2 along Up
     gyro, accel, dt = static_record(ATTITUDE, 300.0, 100.0, accel_bias_n=(0.0, 0.0, -up_bias))
     # Gravity gradient of the normal field, by a central difference over +-1 m.
-    k = -(earth.normal_gravity(LAT, HEIGHT + 1.0) - earth.normal_gravity(LAT, HEIGHT - 1.0)) / 2.0
+    k = -(wgs84.normal_gravity(LAT, HEIGHT + 1.0) - wgs84.normal_gravity(LAT, HEIGHT - 1.0)) / 2.0
     free = navigate(InitialState(LAT, LON, HEIGHT, ATTITUDE), gyro, accel, dt, hold_height=False)
     t = free.time
     height_error = free.height - HEIGHT

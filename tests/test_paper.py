@@ -6,7 +6,8 @@ import re
 import numpy as np
 import pytest
 
-from fixturegen import earth
+import wgs84
+
 from fixturegen.paper import run as paper
 from fixturegen.calibration.imu_model import DEG_PER_HOUR
 from fixturegen.units import ARCMIN
@@ -67,7 +68,7 @@ def test_table1_numbers_identical_by_the_gauge(results):
 def test_table2_shift_is_omega_cos_lat_sin_18_arcmin(results):
     t2 = results.table2
     d = 18 * ARCMIN
-    horizontal = earth.OMEGA_IE * math.cos(t2["lat"])
+    horizontal = wgs84.OMEGA_IE * math.cos(t2["lat"])
     expected = t2["c_true"] @ np.array([horizontal * (1 - math.cos(d)), horizontal * math.sin(d), 0.0])
     for a in t2["alignments"]:
         assert a.uncompensated.gyro_residual - a.compensated.gyro_residual == pytest.approx(expected, abs=1e-15)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rotations import rx, ry, rz
 from conftest import ROOT
 from fixturegen.cli.main import main
 
@@ -31,21 +32,6 @@ GYR_BIAS = np.array([2.0, -1.0, 0.5]) * DEG_H
 GYR_K = np.array([[150e-6, 20 * ARCSEC, -30 * ARCSEC], [-25 * ARCSEC, -80e-6, 40 * ARCSEC],
                   [35 * ARCSEC, -20 * ARCSEC, 240e-6]])
 VRW, ARW = 0.03 / 60, np.radians(0.05) / 60  # per sqrt(s)
-
-
-def rx(q):
-    c, s = np.cos(q), np.sin(q)
-    return np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
-
-
-def ry(q):
-    c, s = np.cos(q), np.sin(q)
-    return np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
-
-
-def rz(q):
-    c, s = np.cos(q), np.sin(q)
-    return np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
 
 
 def ideal(tilt, index, tilt_rate, index_rate):
@@ -120,6 +106,9 @@ def test_the_tutorial_runs_as_written_and_finds_the_simulated_ins(tmp_path, monk
         for name, truth in (("bias", bias), ("K", k)):
             error = (np.array(got[name]) - truth) / np.array(sigma[name])
             assert np.all(np.abs(error) < 5), (triad, name, error)
-    # The Python block's last line: |f| of calibrated static test 1 is the site's g.
-    f = namespace["calibrated"].acc[namespace["static"]].mean(axis=0)
-    assert abs(np.linalg.norm(f) - GRAVITY) < 5e-6 * G0
+    # Calibrated, the static tests (1-12) sense the site's g: each to the noise of a 20 s mean
+    # (VRW / sqrt(20 s) = 1.1e-4 m/s^2), their average to a third of that.
+    calibrated = namespace["calibrated"]
+    errors = [np.linalg.norm(calibrated.acc[calibrated.rows_of(test)].mean(axis=0)) - GRAVITY for test in range(1, 13)]
+    one_test = VRW / np.sqrt(20.0)
+    assert max(np.abs(errors)) < 5 * one_test and abs(np.mean(errors)) < 5 * one_test / np.sqrt(12), errors
