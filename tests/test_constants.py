@@ -21,6 +21,7 @@ FREE_AIR = 0.3086e-5
 @pytest.mark.parametrize("latitude_deg, expected", [(0.0, GAMMA_EQUATOR), (90.0, GAMMA_POLE), (-90.0, GAMMA_POLE)])
 def test_normal_gravity_on_the_ellipsoid_is_the_published_wgs84_value(latitude_deg, expected):
     assert earth.normal_gravity(np.radians(latitude_deg), 0.0) == pytest.approx(expected, abs=2e-10)
+    assert earth.normal_gravity(np.radians(latitude_deg)) == earth.normal_gravity(np.radians(latitude_deg), 0.0)
 
 
 @pytest.mark.parametrize("latitude_deg", [15.0, 35.7, 45.0, -60.0])
