@@ -12,6 +12,7 @@ import re
 import numpy as np
 import pytest
 
+from conftest import ROOT
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, NoiseDensities, parameter_vector
 from fixturegen.cli.main import main
 from fixturegen.calibration.observability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
@@ -144,7 +145,7 @@ def quoted_turn_sigmas() -> dict[tuple[str, int], list[float]]:
     '#   z 180 / 90   39   0.392 / 0.522   0.268 / 0.381' -> {('z', 180): [0.392, 0.268], ('z', 90): ...}."""
     quoted = {}
     for axis, rank, a2_180, a2_90, a3_180, a3_90 in re.findall(
-            r"^#\s+([xyz]) 180 / 90\s+(\d+)\s+([\d.]+) / ([\d.]+)\s+([\d.]+) / ([\d.]+)", PLAN.read_text(), re.M):
+            r"^#\s+([xyz]) 180 / 90\s+(\d+)\s+([\d.]+) / ([\d.]+)\s+([\d.]+) / ([\d.]+)", (ROOT / PLAN).read_text(), re.M):
         quoted[(axis, 180)] = [float(a2_180), float(a3_180)]
         quoted[(axis, 90)] = [float(a2_90), float(a3_90)]
     return quoted
