@@ -134,16 +134,15 @@ def run(command, **kwargs):
 
 @pytest.fixture(scope="session")
 def c_libraries(rendered, tmp_path_factory):
-    """{(station, precision): path of a shared library} of the generated C, compiled with the strict flags."""
+    """{station: path of a shared library} of the generated C (both precisions), compiled with the strict flags."""
     out, _ = rendered
     build = tmp_path_factory.mktemp("c-build")
     libraries = {}
     for name in STATION_NAMES:
-        for precision, defines in (("double", []), ("float", ["-DFIXTUREGEN_FLOAT"])):
-            library = build / f"lib{name}_{precision}.so"
-            run(["gcc", *STRICT_FLAGS, "-O2", "-fPIC", "-shared", *defines, str(out / name / "c" / f"{name}.c"),
-                 "-o", str(library), "-lm"])
-            libraries[name, precision] = library
+        library = build / f"lib{name}.so"
+        run(["gcc", *STRICT_FLAGS, "-O2", "-fPIC", "-shared", str(out / name / "c" / f"{name}.c"),
+             "-o", str(library), "-lm"])
+        libraries[name] = library
     return libraries
 
 

@@ -1,24 +1,28 @@
-"""The generated C: strict compilation (gcc and arm-none-eabi-gcc, double and float), accuracy
-against an independent evaluation through ctypes, sanitizers, cppcheck/MISRA, build fragments."""
+"""The generated C: strict compilation (gcc and arm-none-eabi-gcc), both precisions by name in one
+library (`<station>_<fn>` double, `<station>_<fn>_f` float), accuracy against an independent evaluation
+through ctypes and against `fixturegen eval`, sanitizers, cppcheck/MISRA, build fragments."""
 
 from __future__ import annotations
 
 import ctypes
+import json
 import re
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from codegen_reference import Reference, random_inputs
-from conftest import CORTEX_M4, STATION_NAMES, STRICT_FLAGS, require_tool, run
+from conftest import CORTEX_M4, STATION_NAMES, STATIONS, STRICT_FLAGS, require_tool, run
 from fixturegen.codegen.spec import station_functions
 
 POINTS = 1000
 TOLERANCE = {"double": 1e-12, "float": 2e-6}
 CTYPE = {"double": ctypes.c_double, "float": ctypes.c_float}
 DTYPE = {"double": np.float64, "float": np.float32}
+SUFFIX = {"double": "", "float": "_f"}
 
 
 class CFunctions:
@@ -27,12 +31,12 @@ class CFunctions:
     def __init__(self, library_path, specs, precision):
         self.library = ctypes.CDLL(str(library_path))
         self.specs = {spec.name: spec for spec in specs}
-        self.ctype, self.dtype = CTYPE[precision], DTYPE[precision]
+        self.ctype, self.dtype, self.suffix = CTYPE[precision], DTYPE[precision], SUFFIX[precision]
 
     def __call__(self, name: str, station: str, point: np.ndarray) -> list[np.ndarray]:
         """Outputs for an (N, 5 + n_dev) array of inputs, each (N, size)."""
         spec = self.specs[name]
-        function = getattr(self.library, f"{station}_{name}")
+        function = getattr(self.library, f"{station}_{name}{self.suffix}")
         function.restype = None
         columns = {"tilt": 0, "index": 1, "A": 2, "lat": 3, "g": 4}
         results = [np.zeros((len(point), a.size), dtype=self.dtype) for a in spec.outputs]
@@ -61,7 +65,7 @@ def expected(reference: Reference, name: str, point: np.ndarray) -> list[np.ndar
 def test_c_matches_independent_evaluation(derivations, c_libraries, station, precision):
     sd = derivations[station]
     specs = station_functions(sd)
-    functions = CFunctions(c_libraries[station, precision], specs, precision)
+    functions = CFunctions(c_libraries[station], specs, precision)
     # Inputs as the build sees them: the float build is compared at the float-rounded inputs.
     point = random_inputs(sd, POINTS).astype(DTYPE[precision]).astype(np.float64)
     reference = Reference(sd)
@@ -78,7 +82,7 @@ def test_c_fails_on_a_wrong_value(derivations, c_libraries, station):
     """The comparison can fail: a deviation off by 1e-9 rad shows in f_B above the tolerance."""
     sd = derivations[station]
     specs = station_functions(sd)
-    functions = CFunctions(c_libraries[station, "double"], specs, "double")
+    functions = CFunctions(c_libraries[station], specs, "double")
     point = random_inputs(sd, 50)
     shifted = point.copy()
     shifted[:, 5] += 1e-9
@@ -91,18 +95,25 @@ def _compile_strict(compiler, extra, source, output, defines=()):
     run([compiler, *STRICT_FLAGS, "-O2", *extra, *defines, "-ffunction-sections", "-c", str(source), "-o", str(output)])
 
 
+def _function_bodies(listing: str, name: str) -> str:
+    return re.search(rf"<{name}>:\n(.*?)(?:\n\n|\Z)", listing, re.S).group(1)
+
+
 @pytest.mark.parametrize("station", STATION_NAMES)
-def test_float_build_calls_only_float_functions(rendered, tmp_path, station):
-    """No silent promotion to double: the float object references sinf/cosf and no double math."""
+def test_float_functions_call_only_float_math(rendered, derivations, tmp_path, station):
+    """No silent promotion to double: every `_f` function calls sinf/cosf only and converts nothing to
+    double; every double function calls the double sincos only."""
     out, _ = rendered
     obj = tmp_path / "f.o"
-    _compile_strict("gcc", [], out / station / "c" / f"{station}.c", obj, ["-DFIXTUREGEN_FLOAT"])
-    symbols = run(["nm", "-u", str(obj)]).stdout.split()
-    called = set(symbols) - {"U"}
-    assert called and called <= {"sinf", "cosf", "sincosf"}, called  # gcc fuses pairs into sincosf
-    assembly = run(["gcc", "-std=c99", "-O2", "-S", "-DFIXTUREGEN_FLOAT", "-o", "-",
-                    str(out / station / "c" / f"{station}.c")]).stdout
-    assert "cvtss2sd" not in assembly and "cvtsd2ss" not in assembly, "float build converts to double"
+    _compile_strict("gcc", [], out / station / "c" / f"{station}.c", obj)
+    listing = run(["objdump", "-dr", str(obj)]).stdout
+    for spec in station_functions(derivations[station]):
+        body = _function_bodies(listing, f"{station}_{spec.name}_f")
+        calls = set(re.findall(r"R_X86_64_PLT32\s+(\w+)", body))
+        assert calls and calls <= {"sinf", "cosf", "sincosf"}, (spec.name, calls)  # gcc fuses pairs into sincosf
+        assert "cvtss2sd" not in body and "cvtsd2ss" not in body, f"{spec.name}_f converts to double"
+        assert set(re.findall(r"R_X86_64_PLT32\s+(\w+)", _function_bodies(listing, f"{station}_{spec.name}"))) \
+            <= {"sincos"}
 
 
 @pytest.mark.parametrize("station", STATION_NAMES)
@@ -116,7 +127,7 @@ def test_one_sincos_per_distinct_angle(rendered, derivations, tmp_path, station)
     listing = run(["objdump", "-dr", str(obj)]).stdout
     for spec in station_functions(derivations[station]):
         model = lower(spec)
-        body = re.search(rf"<{station}_{spec.name}>:\n(.*?)(?:\n\n|\Z)", listing, re.S).group(1)
+        body = _function_bodies(listing, f"{station}_{spec.name}")
         calls = re.findall(r"R_X86_64_PLT32\s+(\w+)", body)
         assert calls.count("sincos") == model.trig_pairs == model.distinct_angles, (spec.name, calls)
         assert set(calls) <= {"sincos"}, calls
@@ -127,15 +138,15 @@ def test_cortex_m4_builds_and_text_sizes(rendered, derivations, tmp_path, statio
     require_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi and libnewlib-arm-none-eabi", header="math.h")
     out, _ = rendered
     source = out / station / "c" / f"{station}.c"
-    for defines in ([], ["-DFIXTUREGEN_FLOAT"]):
-        obj = tmp_path / "m4.o"
-        _compile_strict("arm-none-eabi-gcc", CORTEX_M4, source, obj, defines)
-        sizes = {m.group(2): int(m.group(1), 16) for m in
-                 re.finditer(r"^\w+ (\w+) T (\w+)$", run(["arm-none-eabi-nm", "-S", str(obj)]).stdout, re.M)}
-        for spec in station_functions(derivations[station]):
-            assert 0 < sizes[f"{station}_{spec.name}"] < 4096, sizes
-        run(["arm-none-eabi-gcc", *STRICT_FLAGS, "-O2", *CORTEX_M4, *defines, "-c",
-             str(out / station / "c" / "example_main.c"), "-o", str(tmp_path / "main.o")])
+    obj = tmp_path / "m4.o"
+    _compile_strict("arm-none-eabi-gcc", CORTEX_M4, source, obj)
+    sizes = {m.group(2): int(m.group(1), 16) for m in
+             re.finditer(r"^\w+ (\w+) T (\w+)$", run(["arm-none-eabi-nm", "-S", str(obj)]).stdout, re.M)}
+    for spec in station_functions(derivations[station]):
+        for suffix in SUFFIX.values():
+            assert 0 < sizes[f"{station}_{spec.name}{suffix}"] < 4096, sizes
+    run(["arm-none-eabi-gcc", *STRICT_FLAGS, "-O2", *CORTEX_M4, "-c",
+         str(out / station / "c" / "example_main.c"), "-o", str(tmp_path / "main.o")])
 
 
 SANITIZER_DRIVER = r"""
@@ -156,9 +167,15 @@ int main(void) {{
         for (int k = 0; k < 5 + {n_dev}; ++k) {{
             in[k] = (n % 3 == 0) ? special[(unsigned)(n + k) % 7u] : next(&state);
         }}
+        float in_f[5 + {n_dev}];
+        for (int k = 0; k < 5 + {n_dev}; ++k) in_f[k] = (float)in[k];
         double out[4][64];
+        float out_f[4][64];
 {calls}
-        for (int i = 0; i < 4; ++i) for (int j = 0; j < 64; ++j) sink += out[i][j] == out[i][j] ? 0.0 : 1.0;
+        for (int i = 0; i < 4; ++i) for (int j = 0; j < 64; ++j) {{
+            sink += out[i][j] == out[i][j] ? 0.0 : 1.0;
+            sink += out_f[i][j] == out_f[i][j] ? 0.0 : 1.0;
+        }}
     }}
     printf("%g\n", sink);
     return 0;
@@ -173,8 +190,10 @@ def test_sanitizers_with_random_nan_and_infinite_inputs(rendered, derivations, t
     names = {"tilt": "in[0]", "index": "in[1]", "A": "in[2]", "lat": "in[3]", "g": "in[4]", "deviations": "in + 5"}
     calls = []
     for spec in station_functions(sd):
-        args = [names[a.name] for a in spec.inputs] + [f"out[{i}]" for i in range(len(spec.outputs))]
-        calls.append(f"        {station}_{spec.name}({', '.join(args)});")
+        for suffix, array in (("", "in"), ("_f", "in_f")):
+            args = [names[a.name].replace("in", array) for a in spec.inputs] + \
+                [f"out{suffix}[{i}]" for i in range(len(spec.outputs))]
+            calls.append(f"        {station}_{spec.name}{suffix}({', '.join(args)});")
     driver = tmp_path / "driver.c"
     driver.write_text(SANITIZER_DRIVER.format(station=station, n_dev=len(sd.deviation_symbols), calls="\n".join(calls)))
     exe = tmp_path / "driver"
@@ -185,8 +204,16 @@ def test_sanitizers_with_random_nan_and_infinite_inputs(rendered, derivations, t
     assert float(result.stdout) > 0, "NaN inputs should give NaN outputs somewhere"
 
 
-#: MISRA C 2012 findings that remain by design; docs/codegen.md gives the reasons.
-MISRA_ACCEPTED = {"2.5", "20.10", "21.6"}
+#: MISRA C 2012 findings that remain by design (all advisory); docs/codegen.md gives the reasons.
+MISRA_ACCEPTED = {"2.5"}
+#: ...and in the example program, which prints (a host example, not part of the library).
+MISRA_ACCEPTED_EXAMPLE = MISRA_ACCEPTED | {"21.6"}
+
+
+def misra_findings(*sources, defines=()) -> set[str]:
+    result = subprocess.run(["cppcheck", "-q", "--addon=misra", "--std=c99", "--suppress=missingIncludeSystem",
+                             *defines, *map(str, sources)], capture_output=True, text=True)
+    return set(re.findall(r"misra-c2012-([\d.]+)", result.stderr)), result.stderr
 
 
 @pytest.mark.slow
@@ -196,43 +223,118 @@ def test_cppcheck_clean_and_misra_findings_are_the_documented_ones(rendered, sta
     out, _ = rendered
     folder = out / station / "c"
     sources = [str(folder / f"{station}.c"), str(folder / "example_main.c")]
-    for defines in ([], ["-DFIXTUREGEN_FLOAT"]):
-        # unusedFunction: a library's API is called by its users, not by itself.
-        run(["cppcheck", "-q", "--enable=all", "--std=c99", "--error-exitcode=1", "--suppress=missingIncludeSystem",
-             "--suppress=unusedFunction", *defines, *sources])
-        misra = subprocess.run(["cppcheck", "-q", "--addon=misra", "--std=c99", "--suppress=missingIncludeSystem",
-                                *defines, *sources], capture_output=True, text=True)
-        found = set(re.findall(r"misra-c2012-([\d.]+)", misra.stderr))
-        assert found <= MISRA_ACCEPTED, f"new MISRA findings: {sorted(found - MISRA_ACCEPTED)}\n{misra.stderr}"
-        library_only = subprocess.run(["cppcheck", "-q", "--addon=misra", "--std=c99", "--suppress=missingIncludeSystem",
-                                       *defines, sources[0]], capture_output=True, text=True)
-        assert set(re.findall(r"misra-c2012-([\d.]+)", library_only.stderr)) <= {"2.5", "20.10"}
+    # unusedFunction: a library's API is called by its users, not by itself.
+    run(["cppcheck", "-q", "--enable=all", "--std=c99", "--error-exitcode=1", "--suppress=missingIncludeSystem",
+         "--suppress=unusedFunction", *sources])
+    found, text = misra_findings(*sources)
+    assert found <= MISRA_ACCEPTED_EXAMPLE, f"new MISRA findings: {sorted(found - MISRA_ACCEPTED_EXAMPLE)}\n{text}"
+    found, text = misra_findings(sources[0])
+    assert found <= MISRA_ACCEPTED, f"new MISRA findings in the library: {sorted(found - MISRA_ACCEPTED)}\n{text}"
+
+
+def eval_reference(station: str, tilt_deg: float, index_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """f_B, w_B from `fixturegen eval` (sympy, the derivation's own expressions) at the station's values."""
+    result = run([sys.executable, "-m", "fixturegen.cli", "eval", str(STATIONS / f"{station}.yaml"), "--json",
+                  "--set", f"tilt={tilt_deg}deg", "--set", f"index={index_deg}deg"])
+    values = json.loads(result.stdout)
+    return np.array(values["f_B"]), np.array(values["w_B"])
+
+
+def example_output(text: str) -> dict[str, np.ndarray]:
+    """The example's f_B and w_B in double and in float."""
+    rows = re.findall(r"f_B\[\d\] = (\S+) m/s\^2   w_B\[\d\] = (\S+) rad/s   \(float: (\S+), (\S+)\)", text)
+    assert len(rows) == 3, text
+    columns = np.array(rows, dtype=float).T
+    return {"f_B": columns[0], "w_B": columns[1], "f_B_f": columns[2], "w_B_f": columns[3]}
+
+
+def check_example(text: str, station: str, version_and_hash: tuple[str, str]):
+    """Example output at tilt 30 deg, index 45 deg against `fixturegen eval`, and its provenance line."""
+    got = example_output(text)
+    f, w = eval_reference(station, 30.0, 45.0)
+    np.testing.assert_allclose(got["f_B"], f, rtol=0, atol=1e-8)  # printed with 9 decimals
+    np.testing.assert_allclose(got["w_B"], w, rtol=1e-8, atol=1e-20)
+    np.testing.assert_allclose(got["f_B_f"], f, rtol=0, atol=4e-6)
+    np.testing.assert_allclose(got["w_B_f"], w, rtol=0, atol=1e-10)
+    assert f"fixturegen {version_and_hash[0]}, sources {version_and_hash[1]}" in text
 
 
 @pytest.mark.parametrize("station", STATION_NAMES)
 def test_makefile_include_and_cmake_fragment_build_the_example(rendered, derivations, tmp_path, station):
+    from fixturegen import __version__
+
     out, _ = rendered
     folder = out / station / "c"
     prefix = station.upper()
+    provenance = (__version__, derivations[station].station.source_hash())
     makefile = tmp_path / "Makefile"
     makefile.write_text(f"include {folder}/{station}.mk\n"
                         f"CFLAGS := {' '.join(STRICT_FLAGS)} -O2\n"
                         f"example: {folder}/example_main.c $({prefix}_SRCS)\n"
                         f"\t$(CC) $(CFLAGS) $({prefix}_CPPFLAGS) $^ -o $@ $({prefix}_LDLIBS)\n")
     run(["make", "-s", "-C", str(tmp_path), "example"])
-    text = run([str(tmp_path / "example")]).stdout
-    f = [float(v) for v in re.findall(r"f_B\[\d\] = (\S+)", text)]
-    sd = derivations[station]
-    assert abs(np.linalg.norm(f) - float(sd.nominal_values()[sd.inputs[4]])) < 1e-6, text
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake not installed (Debian package cmake): makefile include checked only")
+    check_example(run([str(tmp_path / "example")]).stdout, station, provenance)
+    require_tool("cmake", "cmake")
     project = tmp_path / "cmake"
     project.mkdir()
     (project / "CMakeLists.txt").write_text(
         "cmake_minimum_required(VERSION 3.13)\nproject(example C)\n"
         f"include({folder}/{station}.cmake)\nadd_executable(example {folder}/example_main.c)\n"
         f"target_link_libraries(example PRIVATE fixturegen_{station})\n")
-    run(["cmake", "-S", str(project), "-B", str(project / "build"), f"-DFIXTUREGEN_{prefix}_FLOAT=ON",
-         f"-DCMAKE_C_FLAGS={' '.join(STRICT_FLAGS)}"])
+    run(["cmake", "-S", str(project), "-B", str(project / "build"), f"-DCMAKE_C_FLAGS={' '.join(STRICT_FLAGS)}"])
     run(["cmake", "--build", str(project / "build")])
-    assert "f_B[0]" in run([str(project / "build" / "example")]).stdout
+    check_example(run([str(project / "build" / "example")]).stdout, station, provenance)
+    # libm by name through the driver, never as a path (a path pins one multilib: hard-float breaks).
+    cache = (project / "build" / "CMakeCache.txt").read_text()
+    assert "FIXTUREGEN_LIBM" not in cache
+
+
+MIXED_PRECISION_APP = r"""
+#include <stdio.h>
+#include "flat.h"
+#include "special45.h"
+static const double flat_in[{n}][6] = {{ {flat_points} }};
+static const float special45_in[{n}][7] = {{ {special45_points} }};
+int main(void) {{
+    int n, k;
+    for (n = 0; n < {n}; ++n) {{
+        double f[3], w[3];
+        float f_f[3], w_f[3];
+        flat_reference(flat_in[n][0], flat_in[n][1], flat_in[n][2], flat_in[n][3], flat_in[n][4], &flat_in[n][5], f, w);
+        special45_reference_f(special45_in[n][0], special45_in[n][1], special45_in[n][2], special45_in[n][3],
+                              special45_in[n][4], &special45_in[n][5], f_f, w_f);
+        for (k = 0; k < 3; ++k) printf("%.17g %.17g ", f[k], w[k]);
+        for (k = 0; k < 3; ++k) printf("%.9g %.9g ", (double)f_f[k], (double)w_f[k]);
+        printf("\n");
+    }}
+    return 0;
+}}
+"""
+
+
+def test_two_stations_in_two_precisions_link_into_one_program(rendered, derivations, tmp_path):
+    """flat in double and special45 in float, one program, both through their CMake fragments: each
+    result against the independent evaluation (the old shared fg_real gave f_B = -0 -5.8e10 0.57 here)."""
+    require_tool("cmake", "cmake")
+    out, _ = rendered
+    points = {name: random_inputs(derivations[name], 200, seed=11) for name in STATION_NAMES}
+    points["special45"] = points["special45"].astype(np.float32).astype(np.float64)
+    text = {name: ", ".join("{" + ", ".join(repr(float(v)) + ("F" if name == "special45" else "") for v in row) + "}"
+                            for row in points[name]) for name in STATION_NAMES}
+    project = tmp_path / "mixed"
+    project.mkdir()
+    (project / "app.c").write_text(MIXED_PRECISION_APP.format(n=200, flat_points=text["flat"],
+                                                              special45_points=text["special45"]))
+    (project / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(mixed C)\n"
+        f"include({out}/flat/c/flat.cmake)\ninclude({out}/special45/c/special45.cmake)\n"
+        "add_executable(app app.c)\ntarget_link_libraries(app PRIVATE fixturegen_flat fixturegen_special45)\n")
+    run(["cmake", "-S", str(project), "-B", str(project / "build"), f"-DCMAKE_C_FLAGS={' '.join(STRICT_FLAGS)}"])
+    run(["cmake", "--build", str(project / "build")])
+    values = np.array([line.split() for line in run([str(project / "build" / "app")]).stdout.splitlines()], dtype=float)
+    got = {"flat": values[:, :6], "special45": values[:, 6:]}
+    for name, tolerance in (("flat", TOLERANCE["double"]), ("special45", TOLERANCE["float"])):
+        f, w = Reference(derivations[name]).reference(points[name])
+        want = np.stack([f, w], axis=-1).reshape(len(f), 6)  # interleaved as printed: f0 w0 f1 w1 f2 w2
+        error = np.max(np.abs(got[name] - want))
+        assert error <= tolerance, f"{name}: {error:.3g}"

@@ -44,7 +44,7 @@ def test_check_reports_stale_missing_and_orphan_files(tmp_path, monkeypatch, cap
     out = tmp_path / "generated"
     shutil.copytree(ROOT / "generated", out)
     source = out / "special45" / "c" / "special45.c"
-    source.write_text(source.read_text().replace("FG_C(7.8539816339744831e-1)", "FG_C(7.8539816339744830e-1)"))
+    source.write_text(source.read_text().replace("7.8539816339744831e-1", "7.8539816339744830e-1", 1))
     (out / "flat" / "metadata.json").unlink()
     (out / "removed_station").mkdir()
     assert cli.main(["check", "--points", "20", "--out", str(out)]) == 1
@@ -174,7 +174,7 @@ def test_special45_reference_matches_golden(derivations):
     """The reference function in all three languages: a change here is a change to review."""
     files = render_station(derivations["special45"])
     text = []
-    for path, start in (("c/special45.c", "void special45_reference("),
+    for path, start in (("c/special45.c", "void special45_reference("), ("c/special45.c", "void special45_reference_f("),
                         ("python/special45.py", "def reference("),
                         ("casadi/special45_casadi.py", "def _reference(")):
         body = files[path].decode()

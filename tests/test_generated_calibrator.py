@@ -158,9 +158,6 @@ def test_generated_c_compiles_with_strict_flags_and_runs_under_ubsan(small, tmp_
                 pytest.skip(f"{compiler} not installed")
             subprocess.run([compiler, *STRICT_FLAGS, "-O2", *extra, *include, "-c", str(source), "-o",
                             str(tmp_path / "calibrator.o")], check=True, capture_output=True)
-        failed = subprocess.run(["gcc", *STRICT_FLAGS, "-DFIXTUREGEN_FLOAT", *include, "-c", str(source), "-o",
-                                 str(tmp_path / "float.o")], capture_output=True, text=True)
-        assert failed.returncode != 0 and "double only" in failed.stderr
     library = driver.build(small["dir"], "small", tmp_path, flags=("-O1", "-g", "-fsanitize=undefined",
                                                                    "-fno-sanitize-recover=all"))
     plan, rec = small["plan"], read_recording(small["recordings"]["increments_commanded"], small["plan"])

@@ -7,6 +7,7 @@ Files, below `<out>/<station>/`:
     calibrator/<plan>/<plan>_calibrator.py   numpy only; embeds the station's numpy reference functions
     calibrator/<plan>/<plan>_calibrator.h    C99, caller-owned state; includes ../../c/<station>.h
     calibrator/<plan>/<plan>_calibrator.c    (link with ../../c/<station>.c and -lm)
+    calibrator/<plan>/<plan>_calibrator.cmake, .mk   build fragments (include the station's)
 
 Everything the plan fixes is embedded as literals (test table, sample period, site, azimuth,
 measured deviations); the model (full or lower-triangular K, K2, G) is chosen when solving.
@@ -24,6 +25,7 @@ from ..errors import FixtureError, Location
 from ..model.documents import file_hash
 from ..model.plan import DEFAULT_MOUNTING, Plan, load_plan
 from ..quadrature import GL_NODES, GL_WEIGHTS
+from .backends.c import provenance
 from .backends.python import CHUNK, PythonBackend
 
 FOLDER = "calibrator"
@@ -113,11 +115,12 @@ def plan_context(plan: Plan, context: dict) -> dict:
         embedded.append({"name": function_name, "spec": f["spec"], "model": f["model"],
                          "parameters": python.parameters(f["spec"]), "body": python.body(f["model"])})
     prefix = f"{name}_calibrator"
+    plan_hash = file_hash(plan.path)
     return {
         **{k: v for k, v in context.items() if k != "derivation"},
         "plan": name, "plan_description": " ".join(plan.description.split()), "prefix": prefix,
         "PREFIX": prefix.upper(), "plan_source": _plan_source(plan, station_sources),
-        "plan_hash": file_hash(plan.path), "tests": tests, "n_tests": len(tests),
+        "plan_hash": plan_hash, "tests": tests, "n_tests": len(tests),
         "sample_rate": literal(plan.sample_rate_hz), "sample_period": literal(plan.dt),
         "azimuth": literal(float(nominal[symbols[2]])), "latitude": literal(float(nominal[symbols[3]])),
         "gravity": literal(float(nominal[symbols[4]])),
@@ -125,6 +128,8 @@ def plan_context(plan: Plan, context: dict) -> dict:
         "n_deviations": len(context["deviations"]), "deviation_storage": max(1, len(context["deviations"])),
         "gl_back": [literal(1.0 - x) for x in GL_NODES], "gl_weights": [literal(w) for w in GL_WEIGHTS],
         "embedded": embedded, "chunk": CHUNK,
+        "provenance": provenance(prefix, context["info"], ("PLAN_SHA256", "plan_sha256", plan_hash,
+                                                           "SHA-256 over the plan's bytes")),
     }
 
 
@@ -137,4 +142,6 @@ def calibrator_files(plan: Plan, context: dict, render) -> dict[str, str]:
         f"{folder}/{plan.name}_calibrator.h": render("calibrator/calibrator.h.j2", ctx,
                                                      guard=f"FIXTUREGEN_{plan.name.upper()}_CALIBRATOR_H"),
         f"{folder}/{plan.name}_calibrator.c": render("calibrator/calibrator.c.j2", ctx),
+        f"{folder}/{plan.name}_calibrator.cmake": render("calibrator/fragment.cmake.j2", ctx),
+        f"{folder}/{plan.name}_calibrator.mk": render("calibrator/fragment.mk.j2", ctx),
     }

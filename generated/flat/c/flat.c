@@ -25,48 +25,58 @@
 
 #include <math.h>
 
-/* One source, two precisions: the float build calls the float functions (and FG_C, in the
- * header, suffixes every literal). */
-#ifdef FIXTUREGEN_FLOAT
-#define FG_SIN(x) sinf(x)
-#define FG_COS(x) cosf(x)
-#else
-#define FG_SIN(x) sin(x)
-#define FG_COS(x) cos(x)
-#endif
+const char flat_fixturegen_version[6] = FLAT_FIXTUREGEN_VERSION;
+const char flat_source_sha256[65] = FLAT_SOURCE_SHA256;
 
-/* Correction matrix C_B^X of the fixture (identity at zero deviations). Total ops: 3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos). */
-void flat_correction(const fg_real deviations[1], fg_real C_B_X[9])
+/* Correction matrix C_B^X of the fixture (identity at zero deviations). In double. Total ops: 3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos). */
+void flat_correction(const double deviations[1], double C_B_X[9])
 {
-    const fg_real alpha = deviations[0];
-    const fg_real s_alpha = FG_SIN(alpha);
-    const fg_real c_alpha = FG_COS(alpha);
-    C_B_X[0] = FG_C(1.0);
-    C_B_X[1] = FG_C(0.0);
-    C_B_X[2] = FG_C(0.0);
-    C_B_X[3] = FG_C(0.0);
+    const double alpha = deviations[0];
+    const double s_alpha = sin(alpha);
+    const double c_alpha = cos(alpha);
+    C_B_X[0] = 1.0;
+    C_B_X[1] = 0.0;
+    C_B_X[2] = 0.0;
+    C_B_X[3] = 0.0;
     C_B_X[4] = c_alpha;
     C_B_X[5] = -s_alpha;
-    C_B_X[6] = FG_C(0.0);
+    C_B_X[6] = 0.0;
     C_B_X[7] = s_alpha;
     C_B_X[8] = c_alpha;
 }
 
-/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. Total ops: 26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos). */
-void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg_real deviations[1], fg_real C_N_X[9])
+/* Correction matrix C_B^X of the fixture (identity at zero deviations). In float. Total ops: 3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos). */
+void flat_correction_f(const float deviations[1], float C_B_X[9])
 {
-    const fg_real alpha = deviations[0];
-    const fg_real q0 = alpha + index;
-    const fg_real s_A = FG_SIN(A);
-    const fg_real c_A = FG_COS(A);
-    const fg_real s_tilt = FG_SIN(tilt);
-    const fg_real c_tilt = FG_COS(tilt);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
-    const fg_real t0 = c_A*s_q0;
-    const fg_real t1 = c_q0*s_A;
-    const fg_real t2 = s_A*s_q0;
-    const fg_real t3 = c_A*c_q0;
+    const float alpha = deviations[0];
+    const float s_alpha = sinf(alpha);
+    const float c_alpha = cosf(alpha);
+    C_B_X[0] = 1.0F;
+    C_B_X[1] = 0.0F;
+    C_B_X[2] = 0.0F;
+    C_B_X[3] = 0.0F;
+    C_B_X[4] = c_alpha;
+    C_B_X[5] = -s_alpha;
+    C_B_X[6] = 0.0F;
+    C_B_X[7] = s_alpha;
+    C_B_X[8] = c_alpha;
+}
+
+/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. In double. Total ops: 26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos). */
+void flat_dcm(const double tilt, const double index, const double A, const double deviations[1], double C_N_X[9])
+{
+    const double alpha = deviations[0];
+    const double q0 = alpha + index;
+    const double s_A = sin(A);
+    const double c_A = cos(A);
+    const double s_tilt = sin(tilt);
+    const double c_tilt = cos(tilt);
+    const double s_q0 = sin(q0);
+    const double c_q0 = cos(q0);
+    const double t0 = c_A*s_q0;
+    const double t1 = c_q0*s_A;
+    const double t2 = s_A*s_q0;
+    const double t3 = c_A*c_q0;
     C_N_X[0] = -(s_A*s_tilt);
     C_N_X[1] = c_A*s_tilt;
     C_N_X[2] = -c_tilt;
@@ -78,26 +88,52 @@ void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg
     C_N_X[8] = s_q0*s_tilt;
 }
 
-/* Reference values of a static test: specific force and earth rate in X. Total ops: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos). */
-void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[1], fg_real f_B[3], fg_real w_B[3])
+/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. In float. Total ops: 26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos). */
+void flat_dcm_f(const float tilt, const float index, const float A, const float deviations[1], float C_N_X[9])
 {
-    const fg_real alpha = deviations[0];
-    const fg_real q0 = alpha + index;
-    const fg_real s_A = FG_SIN(A);
-    const fg_real c_A = FG_COS(A);
-    const fg_real s_lat = FG_SIN(lat);
-    const fg_real c_lat = FG_COS(lat);
-    const fg_real s_tilt = FG_SIN(tilt);
-    const fg_real c_tilt = FG_COS(tilt);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
-    const fg_real t0 = -(s_tilt*g);
-    const fg_real t1 = FG_C(7.2921150000000000e-5)*c_lat;
-    const fg_real t2 = -(FG_C(7.2921150000000000e-5)*s_lat);
-    const fg_real t3 = c_A*t1;
-    const fg_real t4 = s_A*t1;
-    const fg_real t5 = (s_tilt*t2) - (c_tilt*t4);
-    const fg_real t6 = (c_tilt*t2) + (s_tilt*t4);
+    const float alpha = deviations[0];
+    const float q0 = alpha + index;
+    const float s_A = sinf(A);
+    const float c_A = cosf(A);
+    const float s_tilt = sinf(tilt);
+    const float c_tilt = cosf(tilt);
+    const float s_q0 = sinf(q0);
+    const float c_q0 = cosf(q0);
+    const float t0 = c_A*s_q0;
+    const float t1 = c_q0*s_A;
+    const float t2 = s_A*s_q0;
+    const float t3 = c_A*c_q0;
+    C_N_X[0] = -(s_A*s_tilt);
+    C_N_X[1] = c_A*s_tilt;
+    C_N_X[2] = -c_tilt;
+    C_N_X[3] = -(c_tilt*t1) - t0;
+    C_N_X[4] = (c_tilt*t3) - t2;
+    C_N_X[5] = c_q0*s_tilt;
+    C_N_X[6] = t3 - (c_tilt*t2);
+    C_N_X[7] = (c_tilt*t0) + t1;
+    C_N_X[8] = s_q0*s_tilt;
+}
+
+/* Reference values of a static test: specific force and earth rate in X. In double. Total ops: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos). */
+void flat_reference(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[1], double f_B[3], double w_B[3])
+{
+    const double alpha = deviations[0];
+    const double q0 = alpha + index;
+    const double s_A = sin(A);
+    const double c_A = cos(A);
+    const double s_lat = sin(lat);
+    const double c_lat = cos(lat);
+    const double s_tilt = sin(tilt);
+    const double c_tilt = cos(tilt);
+    const double s_q0 = sin(q0);
+    const double c_q0 = cos(q0);
+    const double t0 = -(s_tilt*g);
+    const double t1 = 7.2921150000000000e-5*c_lat;
+    const double t2 = -(7.2921150000000000e-5*s_lat);
+    const double t3 = c_A*t1;
+    const double t4 = s_A*t1;
+    const double t5 = (s_tilt*t2) - (c_tilt*t4);
+    const double t6 = (c_tilt*t2) + (s_tilt*t4);
     f_B[0] = c_tilt*g;
     f_B[1] = c_q0*t0;
     f_B[2] = s_q0*t0;
@@ -106,53 +142,132 @@ void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, co
     w_B[2] = (c_q0*t3) + (s_q0*t5);
 }
 
-/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos). */
-void flat_rate_axes(const fg_real tilt, const fg_real index, const fg_real deviations[1], fg_real u_tilt[3], fg_real u_index[3])
+/* Reference values of a static test: specific force and earth rate in X. In float. Total ops: 32 (5 add, 16 mul, 0 div, 3 neg, 4 sin, 4 cos). */
+void flat_reference_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[1], float f_B[3], float w_B[3])
 {
-    (void)tilt; /* unused here; every station's rate_axes takes the same inputs */
-    const fg_real alpha = deviations[0];
-    const fg_real q0 = alpha + index;
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
-    u_tilt[0] = FG_C(0.0);
-    u_tilt[1] = -s_q0;
-    u_tilt[2] = c_q0;
-    u_index[0] = -FG_C(1.0);
-    u_index[1] = FG_C(0.0);
-    u_index[2] = FG_C(0.0);
+    const float alpha = deviations[0];
+    const float q0 = alpha + index;
+    const float s_A = sinf(A);
+    const float c_A = cosf(A);
+    const float s_lat = sinf(lat);
+    const float c_lat = cosf(lat);
+    const float s_tilt = sinf(tilt);
+    const float c_tilt = cosf(tilt);
+    const float s_q0 = sinf(q0);
+    const float c_q0 = cosf(q0);
+    const float t0 = -(s_tilt*g);
+    const float t1 = 7.2921150000000000e-5F*c_lat;
+    const float t2 = -(7.2921150000000000e-5F*s_lat);
+    const float t3 = c_A*t1;
+    const float t4 = s_A*t1;
+    const float t5 = (s_tilt*t2) - (c_tilt*t4);
+    const float t6 = (c_tilt*t2) + (s_tilt*t4);
+    f_B[0] = c_tilt*g;
+    f_B[1] = c_q0*t0;
+    f_B[2] = s_q0*t0;
+    w_B[0] = -t6;
+    w_B[1] = (c_q0*t5) - (s_q0*t3);
+    w_B[2] = (c_q0*t3) + (s_q0*t5);
 }
 
-/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). Total ops: 35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos). */
-void flat_reference_jacobian(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[1], fg_real f_B[3], fg_real w_B[3], fg_real df_B_ddev[3], fg_real dw_B_ddev[3])
+/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. In double. Total ops: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos). */
+void flat_rate_axes(const double tilt, const double index, const double deviations[1], double u_tilt[3], double u_index[3])
 {
-    const fg_real alpha = deviations[0];
-    const fg_real q0 = alpha + index;
-    const fg_real s_A = FG_SIN(A);
-    const fg_real c_A = FG_COS(A);
-    const fg_real s_lat = FG_SIN(lat);
-    const fg_real c_lat = FG_COS(lat);
-    const fg_real s_tilt = FG_SIN(tilt);
-    const fg_real c_tilt = FG_COS(tilt);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
-    const fg_real t0 = s_tilt*g;
-    const fg_real t1 = -(c_q0*t0);
-    const fg_real t2 = s_q0*t0;
-    const fg_real t3 = c_lat*s_A;
-    const fg_real t4 = c_A*c_lat;
-    const fg_real t5 = -(c_tilt*t3) - (s_lat*s_tilt);
-    const fg_real t6 = FG_C(7.2921150000000000e-5)*((c_q0*t5) - (s_q0*t4));
-    const fg_real t7 = (c_q0*t4) + (s_q0*t5);
+    const double alpha = deviations[0];
+    const double q0 = alpha + index;
+    const double s_q0 = sin(q0);
+    const double c_q0 = cos(q0);
+    (void)tilt; /* unused here; every station's rate_axes takes the same inputs */
+    u_tilt[0] = 0.0;
+    u_tilt[1] = -s_q0;
+    u_tilt[2] = c_q0;
+    u_index[0] = -1.0;
+    u_index[1] = 0.0;
+    u_index[2] = 0.0;
+}
+
+/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. In float. Total ops: 5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos). */
+void flat_rate_axes_f(const float tilt, const float index, const float deviations[1], float u_tilt[3], float u_index[3])
+{
+    const float alpha = deviations[0];
+    const float q0 = alpha + index;
+    const float s_q0 = sinf(q0);
+    const float c_q0 = cosf(q0);
+    (void)tilt; /* unused here; every station's rate_axes takes the same inputs */
+    u_tilt[0] = 0.0F;
+    u_tilt[1] = -s_q0;
+    u_tilt[2] = c_q0;
+    u_index[0] = -1.0F;
+    u_index[1] = 0.0F;
+    u_index[2] = 0.0F;
+}
+
+/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). In double. Total ops: 35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos). */
+void flat_reference_jacobian(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[1], double f_B[3], double w_B[3], double df_B_ddev[3], double dw_B_ddev[3])
+{
+    const double alpha = deviations[0];
+    const double q0 = alpha + index;
+    const double s_A = sin(A);
+    const double c_A = cos(A);
+    const double s_lat = sin(lat);
+    const double c_lat = cos(lat);
+    const double s_tilt = sin(tilt);
+    const double c_tilt = cos(tilt);
+    const double s_q0 = sin(q0);
+    const double c_q0 = cos(q0);
+    const double t0 = s_tilt*g;
+    const double t1 = -(c_q0*t0);
+    const double t2 = s_q0*t0;
+    const double t3 = c_lat*s_A;
+    const double t4 = c_A*c_lat;
+    const double t5 = -(c_tilt*t3) - (s_lat*s_tilt);
+    const double t6 = 7.2921150000000000e-5*((c_q0*t5) - (s_q0*t4));
+    const double t7 = (c_q0*t4) + (s_q0*t5);
     f_B[0] = c_tilt*g;
     f_B[1] = t1;
     f_B[2] = -t2;
-    w_B[0] = FG_C(7.2921150000000000e-5)*((c_tilt*s_lat) - (s_tilt*t3));
+    w_B[0] = 7.2921150000000000e-5*((c_tilt*s_lat) - (s_tilt*t3));
     w_B[1] = t6;
-    w_B[2] = FG_C(7.2921150000000000e-5)*t7;
-    df_B_ddev[0] = FG_C(0.0);
+    w_B[2] = 7.2921150000000000e-5*t7;
+    df_B_ddev[0] = 0.0;
     df_B_ddev[1] = t2;
     df_B_ddev[2] = t1;
-    dw_B_ddev[0] = FG_C(0.0);
-    dw_B_ddev[1] = -(FG_C(7.2921150000000000e-5)*t7);
+    dw_B_ddev[0] = 0.0;
+    dw_B_ddev[1] = -(7.2921150000000000e-5*t7);
+    dw_B_ddev[2] = t6;
+}
+
+/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). In float. Total ops: 35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos). */
+void flat_reference_jacobian_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[1], float f_B[3], float w_B[3], float df_B_ddev[3], float dw_B_ddev[3])
+{
+    const float alpha = deviations[0];
+    const float q0 = alpha + index;
+    const float s_A = sinf(A);
+    const float c_A = cosf(A);
+    const float s_lat = sinf(lat);
+    const float c_lat = cosf(lat);
+    const float s_tilt = sinf(tilt);
+    const float c_tilt = cosf(tilt);
+    const float s_q0 = sinf(q0);
+    const float c_q0 = cosf(q0);
+    const float t0 = s_tilt*g;
+    const float t1 = -(c_q0*t0);
+    const float t2 = s_q0*t0;
+    const float t3 = c_lat*s_A;
+    const float t4 = c_A*c_lat;
+    const float t5 = -(c_tilt*t3) - (s_lat*s_tilt);
+    const float t6 = 7.2921150000000000e-5F*((c_q0*t5) - (s_q0*t4));
+    const float t7 = (c_q0*t4) + (s_q0*t5);
+    f_B[0] = c_tilt*g;
+    f_B[1] = t1;
+    f_B[2] = -t2;
+    w_B[0] = 7.2921150000000000e-5F*((c_tilt*s_lat) - (s_tilt*t3));
+    w_B[1] = t6;
+    w_B[2] = 7.2921150000000000e-5F*t7;
+    df_B_ddev[0] = 0.0F;
+    df_B_ddev[1] = t2;
+    df_B_ddev[2] = t1;
+    dw_B_ddev[0] = 0.0F;
+    dw_B_ddev[1] = -(7.2921150000000000e-5F*t7);
     dw_B_ddev[2] = t6;
 }

@@ -22,15 +22,15 @@
 #
 # CMake fragment: include(path/to/flat.cmake), then link the target:
 #   target_link_libraries(app PRIVATE fixturegen_flat)
-# Set FIXTUREGEN_FLAT_FLOAT=ON for the float build (single-precision FPUs).
-option(FIXTUREGEN_FLAT_FLOAT "Build flat with float instead of double" OFF)
-add_library(fixturegen_flat STATIC "${CMAKE_CURRENT_LIST_DIR}/flat.c")
-target_include_directories(fixturegen_flat PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
-set_target_properties(fixturegen_flat PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-if(FIXTUREGEN_FLAT_FLOAT)
-  target_compile_definitions(fixturegen_flat PUBLIC FIXTUREGEN_FLOAT)
-endif()
-find_library(FIXTUREGEN_LIBM m)
-if(FIXTUREGEN_LIBM)
-  target_link_libraries(fixturegen_flat PUBLIC "${FIXTUREGEN_LIBM}")
+# Both precisions are always there, by name (flat_<function> double, _f float): no option.
+# Cross builds: set the compiler and its flags in an ordinary toolchain file; libm is linked by name
+# through the compiler driver, which picks the multilib matching the flags (hard-float, nano, ...).
+# Including it twice (a calibrator's fragment includes it too) defines the target once.
+if(NOT TARGET fixturegen_flat)
+  add_library(fixturegen_flat STATIC "${CMAKE_CURRENT_LIST_DIR}/flat.c")
+  target_include_directories(fixturegen_flat PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
+  set_target_properties(fixturegen_flat PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  if(NOT MSVC)
+    target_link_libraries(fixturegen_flat PUBLIC m)
+  endif()
 endif()

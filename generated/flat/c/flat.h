@@ -21,29 +21,25 @@
  *   flat_rate_axes               5 (1 add, 0 mul, 0 div, 2 neg, 1 sin, 1 cos); 1/1
  *   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
  *
- * C99. Define FIXTUREGEN_FLOAT before including (or on the command line) for a float build:
- * fg_real is then float, and the code calls sinf/cosf with F-suffixed literals throughout.
- * No allocation, no mutable globals, no recursion: outputs go to arrays the caller owns.
+ * C99. Both precisions, by name, from this one header and its one source: <name> takes and
+ * computes in double; <name>_f in float (sinf/cosf, F-suffixed literals, never promoted to double).
+ * No macro selects a precision, so stations used in different precisions link into one program.
+ * No allocation, no mutable globals, no recursion, no errno use: outputs go to arrays the caller owns.
+ * The functions are pure and return nothing: a NaN input gives NaN outputs (an infinite angle too),
+ * so check the inputs (isfinite) where a NaN must not propagate.
  */
 #ifndef FIXTUREGEN_FLAT_H
 #define FIXTUREGEN_FLAT_H
 
-#ifndef FIXTUREGEN_REAL_DEFINED
-#define FIXTUREGEN_REAL_DEFINED
-/* FG_C(x) writes a literal of type fg_real: it pastes the F suffix in the float build, so that
- * no expression is silently promoted to double. */
-#ifdef FIXTUREGEN_FLOAT
-typedef float fg_real;
-#define FG_C(x) x##F
-#else
-typedef double fg_real;
-#define FG_C(x) x
-#endif
-#endif
-
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Provenance, as macros and as strings the firmware can log or compare at run time. */
+#define FLAT_FIXTUREGEN_VERSION "0.1.0" /* fixturegen that generated this code */
+#define FLAT_SOURCE_SHA256 "b088a6c3c3ed1bb0ece2aa8ed31b149d972695b2473efc2f1e86935278486b88" /* SHA-256 over the station's sources' bytes, in the order listed above */
+extern const char flat_fixturegen_version[6];
+extern const char flat_source_sha256[65];
 
 /* Deviations, in the order of the `deviations` input (rad). */
 #define FLAT_N_DEVIATIONS 1
@@ -59,7 +55,8 @@ extern "C" {
  * Total ops: 3 (0 add, 0 mul, 0 div, 1 neg, 1 sin, 1 cos)
  */
 #define FLAT_CORRECTION_C_B_X_SIZE 9
-void flat_correction(const fg_real deviations[1], fg_real C_B_X[9]);
+void flat_correction(const double deviations[1], double C_B_X[9]);
+void flat_correction_f(const float deviations[1], float C_B_X[9]);
 
 /* flat_dcm: Full DCM C_N^X from navigation frame N (NED) to the actual body frame X.
  * Inputs:
@@ -74,7 +71,8 @@ void flat_correction(const fg_real deviations[1], fg_real C_B_X[9]);
  * Total ops: 26 (5 add, 12 mul, 0 div, 3 neg, 3 sin, 3 cos)
  */
 #define FLAT_DCM_C_N_X_SIZE 9
-void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg_real deviations[1], fg_real C_N_X[9]);
+void flat_dcm(const double tilt, const double index, const double A, const double deviations[1], double C_N_X[9]);
+void flat_dcm_f(const float tilt, const float index, const float A, const float deviations[1], float C_N_X[9]);
 
 /* flat_reference: Reference values of a static test: specific force and earth rate in X.
  * Inputs:
@@ -93,7 +91,8 @@ void flat_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg
  */
 #define FLAT_REFERENCE_F_B_SIZE 3
 #define FLAT_REFERENCE_W_B_SIZE 3
-void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[1], fg_real f_B[3], fg_real w_B[3]);
+void flat_reference(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[1], double f_B[3], double w_B[3]);
+void flat_reference_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[1], float f_B[3], float w_B[3]);
 
 /* flat_rate_axes: Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis.
  * Inputs:
@@ -109,7 +108,8 @@ void flat_reference(const fg_real tilt, const fg_real index, const fg_real A, co
  */
 #define FLAT_RATE_AXES_U_TILT_SIZE 3
 #define FLAT_RATE_AXES_U_INDEX_SIZE 3
-void flat_rate_axes(const fg_real tilt, const fg_real index, const fg_real deviations[1], fg_real u_tilt[3], fg_real u_index[3]);
+void flat_rate_axes(const double tilt, const double index, const double deviations[1], double u_tilt[3], double u_index[3]);
+void flat_rate_axes_f(const float tilt, const float index, const float deviations[1], float u_tilt[3], float u_index[3]);
 
 /* flat_reference_jacobian: Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives).
  * Inputs:
@@ -132,7 +132,8 @@ void flat_rate_axes(const fg_real tilt, const fg_real index, const fg_real devia
 #define FLAT_REFERENCE_JACOBIAN_W_B_SIZE 3
 #define FLAT_REFERENCE_JACOBIAN_DF_B_DDEV_SIZE 3
 #define FLAT_REFERENCE_JACOBIAN_DW_B_DDEV_SIZE 3
-void flat_reference_jacobian(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[1], fg_real f_B[3], fg_real w_B[3], fg_real df_B_ddev[3], fg_real dw_B_ddev[3]);
+void flat_reference_jacobian(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[1], double f_B[3], double w_B[3], double df_B_ddev[3], double dw_B_ddev[3]);
+void flat_reference_jacobian_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[1], float f_B[3], float w_B[3], float df_B_ddev[3], float dw_B_ddev[3]);
 
 #ifdef __cplusplus
 }

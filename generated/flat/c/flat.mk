@@ -21,8 +21,9 @@
 #   flat_reference_jacobian      35 (5 add, 18 mul, 0 div, 4 neg, 4 sin, 4 cos); 4/4
 #
 # Makefile include: `include path/to/flat.mk`, then add $(FLAT_SRCS) to your sources,
-# $(FLAT_CPPFLAGS) to CPPFLAGS and $(FLAT_LDLIBS) to LDLIBS. Add -DFIXTUREGEN_FLOAT
-# to CPPFLAGS for the float build.
+# $(FLAT_CPPFLAGS) to CPPFLAGS and $(FLAT_LDLIBS) to LDLIBS. Both precisions are always
+# there, by name (flat_<function> double, _f float). -lm goes through the compiler driver,
+# which picks the multilib of your CFLAGS (cross builds: set CC and CFLAGS as usual).
 FLAT_DIR := $(dir $(lastword $(MAKEFILE_LIST)))
 FLAT_SRCS := $(FLAT_DIR)flat.c
 FLAT_CPPFLAGS := -I$(FLAT_DIR)

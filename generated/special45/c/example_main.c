@@ -22,8 +22,10 @@
  *   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
  *
  * Example for firmware authors: the reference values of one static test position, at the
- * station's measured deviations, site latitude, gravity and table azimuth. Build it with the
- * CMake fragment or the makefile include beside this file (docs/codegen.md).
+ * station's measured deviations, site latitude, gravity and table azimuth, in double
+ * (special45_reference) and in float (special45_reference_f). Build it with the CMake fragment
+ * or the makefile include beside this file (docs/codegen.md); with newlib-nano, printf of a double
+ * needs `-u _printf_float` at link time.
  */
 #include <stdio.h>
 
@@ -32,23 +34,33 @@
 int main(void)
 {
     /* Station values from the sources above (rad, m/s^2). */
-    const fg_real azimuth = FG_C(2.1816615649929120e-1);
-    const fg_real latitude = FG_C(6.2308254296197566e-1);
-    const fg_real gravity = FG_C(9.7957300000000000e0);
-    const fg_real deviations[SPECIAL45_N_DEVIATIONS] = {
-        FG_C(-4.6774823953448033e-3), /* alpha2 */
-        FG_C(-2.0943951023931955e-4) /* alpha3 */
+    const double azimuth = 2.1816615649929120e-1;
+    const double latitude = 6.2308254296197566e-1;
+    const double gravity = 9.7957300000000000e0;
+    const double deviations[SPECIAL45_N_DEVIATIONS] = {
+        -4.6774823953448033e-3, /* alpha2 */
+        -2.0943951023931955e-4 /* alpha3 */
     };
+    float deviations_f[SPECIAL45_N_DEVIATIONS];
     /* A test position: tilt 30 deg, index 45 deg. */
-    const fg_real tilt = FG_C(0.52359877559829887);
-    const fg_real index = FG_C(0.78539816339744831);
-    fg_real f_B[SPECIAL45_REFERENCE_F_B_SIZE];
-    fg_real w_B[SPECIAL45_REFERENCE_W_B_SIZE];
+    const double tilt = 0.52359877559829887;
+    const double index = 0.78539816339744831;
+    double f_B[SPECIAL45_REFERENCE_F_B_SIZE];
+    double w_B[SPECIAL45_REFERENCE_W_B_SIZE];
+    float f_B_f[SPECIAL45_REFERENCE_F_B_SIZE];
+    float w_B_f[SPECIAL45_REFERENCE_W_B_SIZE];
     int i;
 
+    for (i = 0; i < SPECIAL45_N_DEVIATIONS; ++i) {
+        deviations_f[i] = (float)deviations[i];
+    }
     special45_reference(tilt, index, azimuth, latitude, gravity, deviations, f_B, w_B);
+    special45_reference_f((float)tilt, (float)index, (float)azimuth, (float)latitude, (float)gravity, deviations_f,
+                         f_B_f, w_B_f);
+    (void)printf("fixturegen %s, sources %s\n", special45_fixturegen_version, special45_source_sha256);
     for (i = 0; i < 3; ++i) {
-        (void)printf("f_B[%d] = %.9f m/s^2   w_B[%d] = %.9e rad/s\n", i, (double)f_B[i], i, (double)w_B[i]);
+        (void)printf("f_B[%d] = %.9f m/s^2   w_B[%d] = %.9e rad/s   (float: %.6f, %.6e)\n", i, f_B[i], i, w_B[i],
+                     (double)f_B_f[i], (double)w_B_f[i]);
     }
     return 0;
 }

@@ -25,74 +25,94 @@
 
 #include <math.h>
 
-/* One source, two precisions: the float build calls the float functions (and FG_C, in the
- * header, suffixes every literal). */
-#ifdef FIXTUREGEN_FLOAT
-#define FG_SIN(x) sinf(x)
-#define FG_COS(x) cosf(x)
-#else
-#define FG_SIN(x) sin(x)
-#define FG_COS(x) cos(x)
-#endif
+const char special45_fixturegen_version[6] = SPECIAL45_FIXTUREGEN_VERSION;
+const char special45_source_sha256[65] = SPECIAL45_SOURCE_SHA256;
 
-/* Correction matrix C_B^X of the fixture (identity at zero deviations). Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos). */
-void special45_correction(const fg_real deviations[2], fg_real C_B_X[9])
+/* Correction matrix C_B^X of the fixture (identity at zero deviations). In double. Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos). */
+void special45_correction(const double deviations[2], double C_B_X[9])
 {
-    const fg_real alpha2 = deviations[0];
-    const fg_real alpha3 = deviations[1];
-    const fg_real s_alpha2 = FG_SIN(alpha2);
-    const fg_real c_alpha2 = FG_COS(alpha2);
-    const fg_real s_alpha3 = FG_SIN(alpha3);
-    const fg_real c_alpha3 = FG_COS(alpha3);
-    const fg_real t0 = FG_C(7.0710678118654752e-1)*s_alpha2;
-    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
-    const fg_real t1 = FG_C(7.0710678118654752e-1)*s_q0;
-    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
-    const fg_real t2 = FG_C(7.0710678118654752e-1)*c_q0;
-    const fg_real t3 = c_alpha2*t2;
-    const fg_real t4 = c_alpha2*t1;
+    const double alpha2 = deviations[0];
+    const double alpha3 = deviations[1];
+    const double s_alpha2 = sin(alpha2);
+    const double c_alpha2 = cos(alpha2);
+    const double s_alpha3 = sin(alpha3);
+    const double c_alpha3 = cos(alpha3);
+    const double t0 = 7.0710678118654752e-1*s_alpha2;
+    const double s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3);
+    const double t1 = 7.0710678118654752e-1*s_q0;
+    const double c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3);
+    const double t2 = 7.0710678118654752e-1*c_q0;
+    const double t3 = c_alpha2*t2;
+    const double t4 = c_alpha2*t1;
     C_B_X[0] = c_alpha2;
     C_B_X[1] = -t0;
     C_B_X[2] = t0;
     C_B_X[3] = c_q0*s_alpha2;
     C_B_X[4] = t1 + t3;
-    C_B_X[5] = (FG_C(7.0710678118654752e-1)*s_q0) - t3;
+    C_B_X[5] = (7.0710678118654752e-1*s_q0) - t3;
     C_B_X[6] = -(s_alpha2*s_q0);
-    C_B_X[7] = (FG_C(7.0710678118654752e-1)*c_q0) - t4;
+    C_B_X[7] = (7.0710678118654752e-1*c_q0) - t4;
     C_B_X[8] = t2 + t4;
 }
 
-/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos). */
-void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg_real deviations[2], fg_real C_N_X[9])
+/* Correction matrix C_B^X of the fixture (identity at zero deviations). In float. Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos). */
+void special45_correction_f(const float deviations[2], float C_B_X[9])
 {
-    const fg_real alpha2 = deviations[0];
-    const fg_real alpha3 = deviations[1];
-    const fg_real s_A = FG_SIN(A);
-    const fg_real c_A = FG_COS(A);
-    const fg_real s_alpha2 = FG_SIN(alpha2);
-    const fg_real c_alpha2 = FG_COS(alpha2);
-    const fg_real s_alpha3 = FG_SIN(alpha3);
-    const fg_real c_alpha3 = FG_COS(alpha3);
-    const fg_real s_index = FG_SIN(index);
-    const fg_real c_index = FG_COS(index);
-    const fg_real s_tilt = FG_SIN(tilt);
-    const fg_real c_tilt = FG_COS(tilt);
-    const fg_real t0 = s_alpha2*s_tilt;
-    const fg_real t1 = c_A*c_index;
-    const fg_real t2 = s_A*s_index;
-    const fg_real t3 = t1 - (c_tilt*t2);
-    const fg_real t4 = c_index*s_A;
-    const fg_real t5 = c_A*s_index;
-    const fg_real t6 = (c_tilt*t5) + t4;
-    const fg_real t7 = c_alpha2*s_tilt;
-    const fg_real t8 = -(c_tilt*t4) - t5;
-    const fg_real t9 = (s_A*t7) - (s_alpha2*t3);
-    const fg_real t10 = (c_tilt*t1) - t2;
-    const fg_real t11 = (c_A*t7) + (s_alpha2*t6);
-    const fg_real t12 = c_index*s_tilt;
-    const fg_real t13 = (c_alpha2*c_tilt) - (s_index*t0);
-    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
-    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
+    const float alpha2 = deviations[0];
+    const float alpha3 = deviations[1];
+    const float s_alpha2 = sinf(alpha2);
+    const float c_alpha2 = cosf(alpha2);
+    const float s_alpha3 = sinf(alpha3);
+    const float c_alpha3 = cosf(alpha3);
+    const float t0 = 7.0710678118654752e-1F*s_alpha2;
+    const float s_q0 = 7.0710678118654752e-1F*(c_alpha3 + s_alpha3);
+    const float t1 = 7.0710678118654752e-1F*s_q0;
+    const float c_q0 = 7.0710678118654752e-1F*(c_alpha3 - s_alpha3);
+    const float t2 = 7.0710678118654752e-1F*c_q0;
+    const float t3 = c_alpha2*t2;
+    const float t4 = c_alpha2*t1;
+    C_B_X[0] = c_alpha2;
+    C_B_X[1] = -t0;
+    C_B_X[2] = t0;
+    C_B_X[3] = c_q0*s_alpha2;
+    C_B_X[4] = t1 + t3;
+    C_B_X[5] = (7.0710678118654752e-1F*s_q0) - t3;
+    C_B_X[6] = -(s_alpha2*s_q0);
+    C_B_X[7] = (7.0710678118654752e-1F*c_q0) - t4;
+    C_B_X[8] = t2 + t4;
+}
+
+/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. In double. Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos). */
+void special45_dcm(const double tilt, const double index, const double A, const double deviations[2], double C_N_X[9])
+{
+    const double alpha2 = deviations[0];
+    const double alpha3 = deviations[1];
+    const double s_A = sin(A);
+    const double c_A = cos(A);
+    const double s_alpha2 = sin(alpha2);
+    const double c_alpha2 = cos(alpha2);
+    const double s_alpha3 = sin(alpha3);
+    const double c_alpha3 = cos(alpha3);
+    const double s_index = sin(index);
+    const double c_index = cos(index);
+    const double s_tilt = sin(tilt);
+    const double c_tilt = cos(tilt);
+    const double t0 = s_alpha2*s_tilt;
+    const double t1 = c_A*c_index;
+    const double t2 = s_A*s_index;
+    const double t3 = t1 - (c_tilt*t2);
+    const double t4 = c_index*s_A;
+    const double t5 = c_A*s_index;
+    const double t6 = (c_tilt*t5) + t4;
+    const double t7 = c_alpha2*s_tilt;
+    const double t8 = -(c_tilt*t4) - t5;
+    const double t9 = (s_A*t7) - (s_alpha2*t3);
+    const double t10 = (c_tilt*t1) - t2;
+    const double t11 = (c_A*t7) + (s_alpha2*t6);
+    const double t12 = c_index*s_tilt;
+    const double t13 = (c_alpha2*c_tilt) - (s_index*t0);
+    const double s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3);
+    const double c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3);
     C_N_X[0] = (c_alpha2*t3) + (s_A*t0);
     C_N_X[1] = (c_alpha2*t6) - (c_A*t0);
     C_N_X[2] = (c_tilt*s_alpha2) + (s_index*t7);
@@ -104,39 +124,81 @@ void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, con
     C_N_X[8] = (c_q0*t12) + (s_q0*t13);
 }
 
-/* Reference values of a static test: specific force and earth rate in X. Total ops: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos). */
-void special45_reference(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[2], fg_real f_B[3], fg_real w_B[3])
+/* Full DCM C_N^X from navigation frame N (NED) to the actual body frame X. In float. Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos). */
+void special45_dcm_f(const float tilt, const float index, const float A, const float deviations[2], float C_N_X[9])
 {
-    const fg_real alpha2 = deviations[0];
-    const fg_real alpha3 = deviations[1];
-    const fg_real s_A = FG_SIN(A);
-    const fg_real c_A = FG_COS(A);
-    const fg_real s_alpha2 = FG_SIN(alpha2);
-    const fg_real c_alpha2 = FG_COS(alpha2);
-    const fg_real s_alpha3 = FG_SIN(alpha3);
-    const fg_real c_alpha3 = FG_COS(alpha3);
-    const fg_real s_index = FG_SIN(index);
-    const fg_real c_index = FG_COS(index);
-    const fg_real s_lat = FG_SIN(lat);
-    const fg_real c_lat = FG_COS(lat);
-    const fg_real s_tilt = FG_SIN(tilt);
-    const fg_real c_tilt = FG_COS(tilt);
-    const fg_real t0 = s_index*s_tilt;
-    const fg_real t1 = c_index*s_tilt;
-    const fg_real t2 = (c_alpha2*t0) + (c_tilt*s_alpha2);
-    const fg_real t3 = (c_alpha2*c_tilt) - (s_alpha2*t0);
-    const fg_real t4 = FG_C(7.2921150000000000e-5)*c_lat;
-    const fg_real t5 = -(FG_C(7.2921150000000000e-5)*s_lat);
-    const fg_real t6 = c_A*t4;
-    const fg_real t7 = s_A*t4;
-    const fg_real t8 = (s_tilt*t5) - (c_tilt*t7);
-    const fg_real t9 = (c_tilt*t5) + (s_tilt*t7);
-    const fg_real t10 = (c_index*t6) + (s_index*t8);
-    const fg_real t11 = (c_index*t8) - (s_index*t6);
-    const fg_real t12 = (c_alpha2*t10) + (s_alpha2*t9);
-    const fg_real t13 = (c_alpha2*t9) - (s_alpha2*t10);
-    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
-    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
+    const float alpha2 = deviations[0];
+    const float alpha3 = deviations[1];
+    const float s_A = sinf(A);
+    const float c_A = cosf(A);
+    const float s_alpha2 = sinf(alpha2);
+    const float c_alpha2 = cosf(alpha2);
+    const float s_alpha3 = sinf(alpha3);
+    const float c_alpha3 = cosf(alpha3);
+    const float s_index = sinf(index);
+    const float c_index = cosf(index);
+    const float s_tilt = sinf(tilt);
+    const float c_tilt = cosf(tilt);
+    const float t0 = s_alpha2*s_tilt;
+    const float t1 = c_A*c_index;
+    const float t2 = s_A*s_index;
+    const float t3 = t1 - (c_tilt*t2);
+    const float t4 = c_index*s_A;
+    const float t5 = c_A*s_index;
+    const float t6 = (c_tilt*t5) + t4;
+    const float t7 = c_alpha2*s_tilt;
+    const float t8 = -(c_tilt*t4) - t5;
+    const float t9 = (s_A*t7) - (s_alpha2*t3);
+    const float t10 = (c_tilt*t1) - t2;
+    const float t11 = (c_A*t7) + (s_alpha2*t6);
+    const float t12 = c_index*s_tilt;
+    const float t13 = (c_alpha2*c_tilt) - (s_index*t0);
+    const float s_q0 = 7.0710678118654752e-1F*(c_alpha3 + s_alpha3);
+    const float c_q0 = 7.0710678118654752e-1F*(c_alpha3 - s_alpha3);
+    C_N_X[0] = (c_alpha2*t3) + (s_A*t0);
+    C_N_X[1] = (c_alpha2*t6) - (c_A*t0);
+    C_N_X[2] = (c_tilt*s_alpha2) + (s_index*t7);
+    C_N_X[3] = (s_q0*t8) - (c_q0*t9);
+    C_N_X[4] = (c_q0*t11) + (s_q0*t10);
+    C_N_X[5] = (s_q0*t12) - (c_q0*t13);
+    C_N_X[6] = (c_q0*t8) + (s_q0*t9);
+    C_N_X[7] = (c_q0*t10) - (s_q0*t11);
+    C_N_X[8] = (c_q0*t12) + (s_q0*t13);
+}
+
+/* Reference values of a static test: specific force and earth rate in X. In double. Total ops: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos). */
+void special45_reference(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[2], double f_B[3], double w_B[3])
+{
+    const double alpha2 = deviations[0];
+    const double alpha3 = deviations[1];
+    const double s_A = sin(A);
+    const double c_A = cos(A);
+    const double s_alpha2 = sin(alpha2);
+    const double c_alpha2 = cos(alpha2);
+    const double s_alpha3 = sin(alpha3);
+    const double c_alpha3 = cos(alpha3);
+    const double s_index = sin(index);
+    const double c_index = cos(index);
+    const double s_lat = sin(lat);
+    const double c_lat = cos(lat);
+    const double s_tilt = sin(tilt);
+    const double c_tilt = cos(tilt);
+    const double t0 = s_index*s_tilt;
+    const double t1 = c_index*s_tilt;
+    const double t2 = (c_alpha2*t0) + (c_tilt*s_alpha2);
+    const double t3 = (c_alpha2*c_tilt) - (s_alpha2*t0);
+    const double t4 = 7.2921150000000000e-5*c_lat;
+    const double t5 = -(7.2921150000000000e-5*s_lat);
+    const double t6 = c_A*t4;
+    const double t7 = s_A*t4;
+    const double t8 = (s_tilt*t5) - (c_tilt*t7);
+    const double t9 = (c_tilt*t5) + (s_tilt*t7);
+    const double t10 = (c_index*t6) + (s_index*t8);
+    const double t11 = (c_index*t8) - (s_index*t6);
+    const double t12 = (c_alpha2*t10) + (s_alpha2*t9);
+    const double t13 = (c_alpha2*t9) - (s_alpha2*t10);
+    const double s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3);
+    const double c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3);
     f_B[0] = -(t2*g);
     f_B[1] = -(g*((s_q0*t1) - (c_q0*t3)));
     f_B[2] = -(g*((c_q0*t1) + (s_q0*t3)));
@@ -145,21 +207,62 @@ void special45_reference(const fg_real tilt, const fg_real index, const fg_real 
     w_B[2] = (c_q0*t11) + (s_q0*t13);
 }
 
-/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. Total ops: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos). */
-void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real deviations[2], fg_real u_tilt[3], fg_real u_index[3])
+/* Reference values of a static test: specific force and earth rate in X. In float. Total ops: 65 (14 add, 35 mul, 0 div, 4 neg, 6 sin, 6 cos). */
+void special45_reference_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[2], float f_B[3], float w_B[3])
 {
+    const float alpha2 = deviations[0];
+    const float alpha3 = deviations[1];
+    const float s_A = sinf(A);
+    const float c_A = cosf(A);
+    const float s_alpha2 = sinf(alpha2);
+    const float c_alpha2 = cosf(alpha2);
+    const float s_alpha3 = sinf(alpha3);
+    const float c_alpha3 = cosf(alpha3);
+    const float s_index = sinf(index);
+    const float c_index = cosf(index);
+    const float s_lat = sinf(lat);
+    const float c_lat = cosf(lat);
+    const float s_tilt = sinf(tilt);
+    const float c_tilt = cosf(tilt);
+    const float t0 = s_index*s_tilt;
+    const float t1 = c_index*s_tilt;
+    const float t2 = (c_alpha2*t0) + (c_tilt*s_alpha2);
+    const float t3 = (c_alpha2*c_tilt) - (s_alpha2*t0);
+    const float t4 = 7.2921150000000000e-5F*c_lat;
+    const float t5 = -(7.2921150000000000e-5F*s_lat);
+    const float t6 = c_A*t4;
+    const float t7 = s_A*t4;
+    const float t8 = (s_tilt*t5) - (c_tilt*t7);
+    const float t9 = (c_tilt*t5) + (s_tilt*t7);
+    const float t10 = (c_index*t6) + (s_index*t8);
+    const float t11 = (c_index*t8) - (s_index*t6);
+    const float t12 = (c_alpha2*t10) + (s_alpha2*t9);
+    const float t13 = (c_alpha2*t9) - (s_alpha2*t10);
+    const float s_q0 = 7.0710678118654752e-1F*(c_alpha3 + s_alpha3);
+    const float c_q0 = 7.0710678118654752e-1F*(c_alpha3 - s_alpha3);
+    f_B[0] = -(t2*g);
+    f_B[1] = -(g*((s_q0*t1) - (c_q0*t3)));
+    f_B[2] = -(g*((c_q0*t1) + (s_q0*t3)));
+    w_B[0] = t12;
+    w_B[1] = (s_q0*t11) - (c_q0*t13);
+    w_B[2] = (c_q0*t11) + (s_q0*t13);
+}
+
+/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. In double. Total ops: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos). */
+void special45_rate_axes(const double tilt, const double index, const double deviations[2], double u_tilt[3], double u_index[3])
+{
+    const double alpha2 = deviations[0];
+    const double alpha3 = deviations[1];
+    const double s_alpha2 = sin(alpha2);
+    const double c_alpha2 = cos(alpha2);
+    const double s_alpha3 = sin(alpha3);
+    const double c_alpha3 = cos(alpha3);
+    const double s_index = sin(index);
+    const double c_index = cos(index);
+    const double t0 = c_index*s_alpha2;
+    const double s_q0 = 7.0710678118654752e-1*(c_alpha3 + s_alpha3);
+    const double c_q0 = 7.0710678118654752e-1*(c_alpha3 - s_alpha3);
     (void)tilt; /* unused here; every station's rate_axes takes the same inputs */
-    const fg_real alpha2 = deviations[0];
-    const fg_real alpha3 = deviations[1];
-    const fg_real s_alpha2 = FG_SIN(alpha2);
-    const fg_real c_alpha2 = FG_COS(alpha2);
-    const fg_real s_alpha3 = FG_SIN(alpha3);
-    const fg_real c_alpha3 = FG_COS(alpha3);
-    const fg_real s_index = FG_SIN(index);
-    const fg_real c_index = FG_COS(index);
-    const fg_real t0 = c_index*s_alpha2;
-    const fg_real s_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 + s_alpha3);
-    const fg_real c_q0 = FG_C(7.0710678118654752e-1)*(c_alpha3 - s_alpha3);
     u_tilt[0] = c_alpha2*c_index;
     u_tilt[1] = (c_q0*t0) - (s_index*s_q0);
     u_tilt[2] = -(c_q0*s_index) - (s_q0*t0);
@@ -168,58 +271,137 @@ void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real 
     u_index[2] = c_alpha2*s_q0;
 }
 
-/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). Total ops: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos). */
-void special45_reference_jacobian(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[2], fg_real f_B[3], fg_real w_B[3], fg_real df_B_ddev[6], fg_real dw_B_ddev[6])
+/* Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis. In float. Total ops: 22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos). */
+void special45_rate_axes_f(const float tilt, const float index, const float deviations[2], float u_tilt[3], float u_index[3])
 {
-    const fg_real alpha2 = deviations[0];
-    const fg_real alpha3 = deviations[1];
-    const fg_real q0 = alpha3 + FG_C(7.8539816339744831e-1);
-    const fg_real s_A = FG_SIN(A);
-    const fg_real c_A = FG_COS(A);
-    const fg_real s_alpha2 = FG_SIN(alpha2);
-    const fg_real c_alpha2 = FG_COS(alpha2);
-    const fg_real s_index = FG_SIN(index);
-    const fg_real c_index = FG_COS(index);
-    const fg_real s_lat = FG_SIN(lat);
-    const fg_real c_lat = FG_COS(lat);
-    const fg_real s_tilt = FG_SIN(tilt);
-    const fg_real c_tilt = FG_COS(tilt);
-    const fg_real s_q0 = FG_SIN(q0);
-    const fg_real c_q0 = FG_COS(q0);
-    const fg_real t0 = s_index*s_tilt;
-    const fg_real t1 = (c_alpha2*t0) + (c_tilt*s_alpha2);
-    const fg_real t2 = c_index*s_tilt;
-    const fg_real t3 = (s_alpha2*t0) - (c_alpha2*c_tilt);
-    const fg_real t4 = (c_q0*t3) + (s_q0*t2);
-    const fg_real t5 = -(g*((c_q0*t2) - (s_q0*t3)));
-    const fg_real t6 = c_lat*s_A;
-    const fg_real t7 = (s_tilt*t6) - (c_tilt*s_lat);
-    const fg_real t8 = c_A*c_lat;
-    const fg_real t9 = -(c_tilt*t6) - (s_lat*s_tilt);
-    const fg_real t10 = (c_index*t8) + (s_index*t9);
-    const fg_real t11 = (c_alpha2*t10) + (s_alpha2*t7);
-    const fg_real t12 = (c_index*t9) - (s_index*t8);
-    const fg_real t13 = (c_alpha2*t7) - (s_alpha2*t10);
-    const fg_real t14 = (c_q0*t13) - (s_q0*t12);
-    const fg_real t15 = FG_C(7.2921150000000000e-5)*((c_q0*t12) + (s_q0*t13));
-    const fg_real t16 = -(t1*g);
-    const fg_real t17 = FG_C(7.2921150000000000e-5)*t11;
+    const float alpha2 = deviations[0];
+    const float alpha3 = deviations[1];
+    const float s_alpha2 = sinf(alpha2);
+    const float c_alpha2 = cosf(alpha2);
+    const float s_alpha3 = sinf(alpha3);
+    const float c_alpha3 = cosf(alpha3);
+    const float s_index = sinf(index);
+    const float c_index = cosf(index);
+    const float t0 = c_index*s_alpha2;
+    const float s_q0 = 7.0710678118654752e-1F*(c_alpha3 + s_alpha3);
+    const float c_q0 = 7.0710678118654752e-1F*(c_alpha3 - s_alpha3);
+    (void)tilt; /* unused here; every station's rate_axes takes the same inputs */
+    u_tilt[0] = c_alpha2*c_index;
+    u_tilt[1] = (c_q0*t0) - (s_index*s_q0);
+    u_tilt[2] = -(c_q0*s_index) - (s_q0*t0);
+    u_index[0] = s_alpha2;
+    u_index[1] = -(c_alpha2*c_q0);
+    u_index[2] = c_alpha2*s_q0;
+}
+
+/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). In double. Total ops: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos). */
+void special45_reference_jacobian(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[2], double f_B[3], double w_B[3], double df_B_ddev[6], double dw_B_ddev[6])
+{
+    const double alpha2 = deviations[0];
+    const double alpha3 = deviations[1];
+    const double q0 = alpha3 + 7.8539816339744831e-1;
+    const double s_A = sin(A);
+    const double c_A = cos(A);
+    const double s_alpha2 = sin(alpha2);
+    const double c_alpha2 = cos(alpha2);
+    const double s_index = sin(index);
+    const double c_index = cos(index);
+    const double s_lat = sin(lat);
+    const double c_lat = cos(lat);
+    const double s_tilt = sin(tilt);
+    const double c_tilt = cos(tilt);
+    const double s_q0 = sin(q0);
+    const double c_q0 = cos(q0);
+    const double t0 = s_index*s_tilt;
+    const double t1 = (c_alpha2*t0) + (c_tilt*s_alpha2);
+    const double t2 = c_index*s_tilt;
+    const double t3 = (s_alpha2*t0) - (c_alpha2*c_tilt);
+    const double t4 = (c_q0*t3) + (s_q0*t2);
+    const double t5 = -(g*((c_q0*t2) - (s_q0*t3)));
+    const double t6 = c_lat*s_A;
+    const double t7 = (s_tilt*t6) - (c_tilt*s_lat);
+    const double t8 = c_A*c_lat;
+    const double t9 = -(c_tilt*t6) - (s_lat*s_tilt);
+    const double t10 = (c_index*t8) + (s_index*t9);
+    const double t11 = (c_alpha2*t10) + (s_alpha2*t7);
+    const double t12 = (c_index*t9) - (s_index*t8);
+    const double t13 = (c_alpha2*t7) - (s_alpha2*t10);
+    const double t14 = (c_q0*t13) - (s_q0*t12);
+    const double t15 = 7.2921150000000000e-5*((c_q0*t12) + (s_q0*t13));
+    const double t16 = -(t1*g);
+    const double t17 = 7.2921150000000000e-5*t11;
     f_B[0] = t16;
     f_B[1] = -(t4*g);
     f_B[2] = t5;
-    w_B[0] = FG_C(7.2921150000000000e-5)*t11;
-    w_B[1] = -(FG_C(7.2921150000000000e-5)*t14);
+    w_B[0] = 7.2921150000000000e-5*t11;
+    w_B[1] = -(7.2921150000000000e-5*t14);
     w_B[2] = t15;
     df_B_ddev[0] = t3*g;
-    df_B_ddev[1] = FG_C(0.0);
+    df_B_ddev[1] = 0.0;
     df_B_ddev[2] = c_q0*t16;
     df_B_ddev[3] = t5;
     df_B_ddev[4] = -(s_q0*t16);
     df_B_ddev[5] = t4*g;
-    dw_B_ddev[0] = FG_C(7.2921150000000000e-5)*t13;
-    dw_B_ddev[1] = FG_C(0.0);
+    dw_B_ddev[0] = 7.2921150000000000e-5*t13;
+    dw_B_ddev[1] = 0.0;
     dw_B_ddev[2] = c_q0*t17;
     dw_B_ddev[3] = t15;
     dw_B_ddev[4] = -(s_q0*t17);
-    dw_B_ddev[5] = FG_C(7.2921150000000000e-5)*t14;
+    dw_B_ddev[5] = 7.2921150000000000e-5*t14;
+}
+
+/* Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives). In float. Total ops: 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos). */
+void special45_reference_jacobian_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[2], float f_B[3], float w_B[3], float df_B_ddev[6], float dw_B_ddev[6])
+{
+    const float alpha2 = deviations[0];
+    const float alpha3 = deviations[1];
+    const float q0 = alpha3 + 7.8539816339744831e-1F;
+    const float s_A = sinf(A);
+    const float c_A = cosf(A);
+    const float s_alpha2 = sinf(alpha2);
+    const float c_alpha2 = cosf(alpha2);
+    const float s_index = sinf(index);
+    const float c_index = cosf(index);
+    const float s_lat = sinf(lat);
+    const float c_lat = cosf(lat);
+    const float s_tilt = sinf(tilt);
+    const float c_tilt = cosf(tilt);
+    const float s_q0 = sinf(q0);
+    const float c_q0 = cosf(q0);
+    const float t0 = s_index*s_tilt;
+    const float t1 = (c_alpha2*t0) + (c_tilt*s_alpha2);
+    const float t2 = c_index*s_tilt;
+    const float t3 = (s_alpha2*t0) - (c_alpha2*c_tilt);
+    const float t4 = (c_q0*t3) + (s_q0*t2);
+    const float t5 = -(g*((c_q0*t2) - (s_q0*t3)));
+    const float t6 = c_lat*s_A;
+    const float t7 = (s_tilt*t6) - (c_tilt*s_lat);
+    const float t8 = c_A*c_lat;
+    const float t9 = -(c_tilt*t6) - (s_lat*s_tilt);
+    const float t10 = (c_index*t8) + (s_index*t9);
+    const float t11 = (c_alpha2*t10) + (s_alpha2*t7);
+    const float t12 = (c_index*t9) - (s_index*t8);
+    const float t13 = (c_alpha2*t7) - (s_alpha2*t10);
+    const float t14 = (c_q0*t13) - (s_q0*t12);
+    const float t15 = 7.2921150000000000e-5F*((c_q0*t12) + (s_q0*t13));
+    const float t16 = -(t1*g);
+    const float t17 = 7.2921150000000000e-5F*t11;
+    f_B[0] = t16;
+    f_B[1] = -(t4*g);
+    f_B[2] = t5;
+    w_B[0] = 7.2921150000000000e-5F*t11;
+    w_B[1] = -(7.2921150000000000e-5F*t14);
+    w_B[2] = t15;
+    df_B_ddev[0] = t3*g;
+    df_B_ddev[1] = 0.0F;
+    df_B_ddev[2] = c_q0*t16;
+    df_B_ddev[3] = t5;
+    df_B_ddev[4] = -(s_q0*t16);
+    df_B_ddev[5] = t4*g;
+    dw_B_ddev[0] = 7.2921150000000000e-5F*t13;
+    dw_B_ddev[1] = 0.0F;
+    dw_B_ddev[2] = c_q0*t17;
+    dw_B_ddev[3] = t15;
+    dw_B_ddev[4] = -(s_q0*t17);
+    dw_B_ddev[5] = 7.2921150000000000e-5F*t14;
 }

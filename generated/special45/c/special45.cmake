@@ -22,15 +22,15 @@
 #
 # CMake fragment: include(path/to/special45.cmake), then link the target:
 #   target_link_libraries(app PRIVATE fixturegen_special45)
-# Set FIXTUREGEN_SPECIAL45_FLOAT=ON for the float build (single-precision FPUs).
-option(FIXTUREGEN_SPECIAL45_FLOAT "Build special45 with float instead of double" OFF)
-add_library(fixturegen_special45 STATIC "${CMAKE_CURRENT_LIST_DIR}/special45.c")
-target_include_directories(fixturegen_special45 PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
-set_target_properties(fixturegen_special45 PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-if(FIXTUREGEN_SPECIAL45_FLOAT)
-  target_compile_definitions(fixturegen_special45 PUBLIC FIXTUREGEN_FLOAT)
-endif()
-find_library(FIXTUREGEN_LIBM m)
-if(FIXTUREGEN_LIBM)
-  target_link_libraries(fixturegen_special45 PUBLIC "${FIXTUREGEN_LIBM}")
+# Both precisions are always there, by name (special45_<function> double, _f float): no option.
+# Cross builds: set the compiler and its flags in an ordinary toolchain file; libm is linked by name
+# through the compiler driver, which picks the multilib matching the flags (hard-float, nano, ...).
+# Including it twice (a calibrator's fragment includes it too) defines the target once.
+if(NOT TARGET fixturegen_special45)
+  add_library(fixturegen_special45 STATIC "${CMAKE_CURRENT_LIST_DIR}/special45.c")
+  target_include_directories(fixturegen_special45 PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
+  set_target_properties(fixturegen_special45 PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  if(NOT MSVC)
+    target_link_libraries(fixturegen_special45 PUBLIC m)
+  endif()
 endif()

@@ -21,29 +21,25 @@
  *   special45_rate_axes          22 (4 add, 10 mul, 0 div, 2 neg, 3 sin, 3 cos); 3/3
  *   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
  *
- * C99. Define FIXTUREGEN_FLOAT before including (or on the command line) for a float build:
- * fg_real is then float, and the code calls sinf/cosf with F-suffixed literals throughout.
- * No allocation, no mutable globals, no recursion: outputs go to arrays the caller owns.
+ * C99. Both precisions, by name, from this one header and its one source: <name> takes and
+ * computes in double; <name>_f in float (sinf/cosf, F-suffixed literals, never promoted to double).
+ * No macro selects a precision, so stations used in different precisions link into one program.
+ * No allocation, no mutable globals, no recursion, no errno use: outputs go to arrays the caller owns.
+ * The functions are pure and return nothing: a NaN input gives NaN outputs (an infinite angle too),
+ * so check the inputs (isfinite) where a NaN must not propagate.
  */
 #ifndef FIXTUREGEN_SPECIAL45_H
 #define FIXTUREGEN_SPECIAL45_H
 
-#ifndef FIXTUREGEN_REAL_DEFINED
-#define FIXTUREGEN_REAL_DEFINED
-/* FG_C(x) writes a literal of type fg_real: it pastes the F suffix in the float build, so that
- * no expression is silently promoted to double. */
-#ifdef FIXTUREGEN_FLOAT
-typedef float fg_real;
-#define FG_C(x) x##F
-#else
-typedef double fg_real;
-#define FG_C(x) x
-#endif
-#endif
-
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Provenance, as macros and as strings the firmware can log or compare at run time. */
+#define SPECIAL45_FIXTUREGEN_VERSION "0.1.0" /* fixturegen that generated this code */
+#define SPECIAL45_SOURCE_SHA256 "650c8e8ead798bcdb55c5287a97fe5a39494725c6e4d9dea521ece6ee09f1d38" /* SHA-256 over the station's sources' bytes, in the order listed above */
+extern const char special45_fixturegen_version[6];
+extern const char special45_source_sha256[65];
 
 /* Deviations, in the order of the `deviations` input (rad). */
 #define SPECIAL45_N_DEVIATIONS 2
@@ -60,7 +56,8 @@ extern "C" {
  * Total ops: 23 (6 add, 11 mul, 0 div, 2 neg, 2 sin, 2 cos)
  */
 #define SPECIAL45_CORRECTION_C_B_X_SIZE 9
-void special45_correction(const fg_real deviations[2], fg_real C_B_X[9]);
+void special45_correction(const double deviations[2], double C_B_X[9]);
+void special45_correction_f(const float deviations[2], float C_B_X[9]);
 
 /* special45_dcm: Full DCM C_N^X from navigation frame N (NED) to the actual body frame X.
  * Inputs:
@@ -75,7 +72,8 @@ void special45_correction(const fg_real deviations[2], fg_real C_B_X[9]);
  * Total ops: 66 (18 add, 37 mul, 0 div, 1 neg, 5 sin, 5 cos)
  */
 #define SPECIAL45_DCM_C_N_X_SIZE 9
-void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, const fg_real deviations[2], fg_real C_N_X[9]);
+void special45_dcm(const double tilt, const double index, const double A, const double deviations[2], double C_N_X[9]);
+void special45_dcm_f(const float tilt, const float index, const float A, const float deviations[2], float C_N_X[9]);
 
 /* special45_reference: Reference values of a static test: specific force and earth rate in X.
  * Inputs:
@@ -94,7 +92,8 @@ void special45_dcm(const fg_real tilt, const fg_real index, const fg_real A, con
  */
 #define SPECIAL45_REFERENCE_F_B_SIZE 3
 #define SPECIAL45_REFERENCE_W_B_SIZE 3
-void special45_reference(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[2], fg_real f_B[3], fg_real w_B[3]);
+void special45_reference(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[2], double f_B[3], double w_B[3]);
+void special45_reference_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[2], float f_B[3], float w_B[3]);
 
 /* special45_rate_axes: Table-rate terms of rate tests: body angular velocity per unit table rate about each table axis; the gyros sense w_B + rate * u_axis.
  * Inputs:
@@ -110,7 +109,8 @@ void special45_reference(const fg_real tilt, const fg_real index, const fg_real 
  */
 #define SPECIAL45_RATE_AXES_U_TILT_SIZE 3
 #define SPECIAL45_RATE_AXES_U_INDEX_SIZE 3
-void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real deviations[2], fg_real u_tilt[3], fg_real u_index[3]);
+void special45_rate_axes(const double tilt, const double index, const double deviations[2], double u_tilt[3], double u_index[3]);
+void special45_rate_axes_f(const float tilt, const float index, const float deviations[2], float u_tilt[3], float u_index[3]);
 
 /* special45_reference_jacobian: Reference values and their Jacobian with respect to the deviations (one CSE over values and derivatives).
  * Inputs:
@@ -133,7 +133,8 @@ void special45_rate_axes(const fg_real tilt, const fg_real index, const fg_real 
 #define SPECIAL45_REFERENCE_JACOBIAN_W_B_SIZE 3
 #define SPECIAL45_REFERENCE_JACOBIAN_DF_B_DDEV_SIZE 6
 #define SPECIAL45_REFERENCE_JACOBIAN_DW_B_DDEV_SIZE 6
-void special45_reference_jacobian(const fg_real tilt, const fg_real index, const fg_real A, const fg_real lat, const fg_real g, const fg_real deviations[2], fg_real f_B[3], fg_real w_B[3], fg_real df_B_ddev[6], fg_real dw_B_ddev[6]);
+void special45_reference_jacobian(const double tilt, const double index, const double A, const double lat, const double g, const double deviations[2], double f_B[3], double w_B[3], double df_B_ddev[6], double dw_B_ddev[6]);
+void special45_reference_jacobian_f(const float tilt, const float index, const float A, const float lat, const float g, const float deviations[2], float f_B[3], float w_B[3], float df_B_ddev[6], float dw_B_ddev[6]);
 
 #ifdef __cplusplus
 }

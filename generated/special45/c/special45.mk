@@ -21,8 +21,9 @@
 #   special45_reference_jacobian 75 (13 add, 43 mul, 0 div, 7 neg, 6 sin, 6 cos); 6/6
 #
 # Makefile include: `include path/to/special45.mk`, then add $(SPECIAL45_SRCS) to your sources,
-# $(SPECIAL45_CPPFLAGS) to CPPFLAGS and $(SPECIAL45_LDLIBS) to LDLIBS. Add -DFIXTUREGEN_FLOAT
-# to CPPFLAGS for the float build.
+# $(SPECIAL45_CPPFLAGS) to CPPFLAGS and $(SPECIAL45_LDLIBS) to LDLIBS. Both precisions are always
+# there, by name (special45_<function> double, _f float). -lm goes through the compiler driver,
+# which picks the multilib of your CFLAGS (cross builds: set CC and CFLAGS as usual).
 SPECIAL45_DIR := $(dir $(lastword $(MAKEFILE_LIST)))
 SPECIAL45_SRCS := $(SPECIAL45_DIR)special45.c
 SPECIAL45_CPPFLAGS := -I$(SPECIAL45_DIR)

@@ -31,22 +31,27 @@
  * flat_rate_axes (flat.h), at the plan's site, azimuth and (by default) the fixture's
  * measured deviations. Every test weighs by its duration (equal weights per second).
  *
- * C99, double only. No allocation, no mutable globals, no recursion: state and results live in
- * structures the caller owns (standard_flat_calibrator_state is 22 tests x 2 triads x 55 doubles of sums).
- * Build: cc -I<this folder> -I../../c standard_flat_calibrator.c ../../c/flat.c -lm
+ * C99, in double (it calls flat_reference and flat_rate_axes). No allocation, no mutable
+ * globals, no recursion: state and results live in structures the caller owns (standard_flat_calibrator_state is 22 tests x 2 triads x 55 doubles of sums).
+ * Build: cc -I<this folder> -I../../c standard_flat_calibrator.c ../../c/flat.c -lm, or with
+ * standard_flat_calibrator.cmake / standard_flat_calibrator.mk beside this file.
  */
 #ifndef FIXTUREGEN_STANDARD_FLAT_CALIBRATOR_H
 #define FIXTUREGEN_STANDARD_FLAT_CALIBRATOR_H
 
 #include "flat.h"
 
-#ifdef FIXTUREGEN_FLOAT
-#error "the generated calibrator is double only: build flat.c and standard_flat_calibrator.c without FIXTUREGEN_FLOAT"
-#endif
-
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Provenance, as macros and as strings the firmware can log or compare at run time. */
+#define STANDARD_FLAT_CALIBRATOR_FIXTUREGEN_VERSION "0.1.0" /* fixturegen that generated this code */
+#define STANDARD_FLAT_CALIBRATOR_SOURCE_SHA256 "b088a6c3c3ed1bb0ece2aa8ed31b149d972695b2473efc2f1e86935278486b88" /* SHA-256 over the station's sources' bytes, in the order listed above */
+#define STANDARD_FLAT_CALIBRATOR_PLAN_SHA256 "d167e66d77407ef31e8ddcc5ed6c72fe744704bb37e9f44ed4fb1082e706c933" /* SHA-256 over the plan's bytes */
+extern const char standard_flat_calibrator_fixturegen_version[6];
+extern const char standard_flat_calibrator_source_sha256[65];
+extern const char standard_flat_calibrator_plan_sha256[65];
 
 /* Sizes, from the plan. */
 #define STANDARD_FLAT_CALIBRATOR_N_TESTS 22

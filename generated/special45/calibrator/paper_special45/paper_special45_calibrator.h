@@ -31,22 +31,27 @@
  * special45_rate_axes (special45.h), at the plan's site, azimuth and (by default) the fixture's
  * measured deviations. Every test weighs by its duration (equal weights per second).
  *
- * C99, double only. No allocation, no mutable globals, no recursion: state and results live in
- * structures the caller owns (paper_special45_calibrator_state is 26 tests x 2 triads x 55 doubles of sums).
- * Build: cc -I<this folder> -I../../c paper_special45_calibrator.c ../../c/special45.c -lm
+ * C99, in double (it calls special45_reference and special45_rate_axes). No allocation, no mutable
+ * globals, no recursion: state and results live in structures the caller owns (paper_special45_calibrator_state is 26 tests x 2 triads x 55 doubles of sums).
+ * Build: cc -I<this folder> -I../../c paper_special45_calibrator.c ../../c/special45.c -lm, or with
+ * paper_special45_calibrator.cmake / paper_special45_calibrator.mk beside this file.
  */
 #ifndef FIXTUREGEN_PAPER_SPECIAL45_CALIBRATOR_H
 #define FIXTUREGEN_PAPER_SPECIAL45_CALIBRATOR_H
 
 #include "special45.h"
 
-#ifdef FIXTUREGEN_FLOAT
-#error "the generated calibrator is double only: build special45.c and paper_special45_calibrator.c without FIXTUREGEN_FLOAT"
-#endif
-
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Provenance, as macros and as strings the firmware can log or compare at run time. */
+#define PAPER_SPECIAL45_CALIBRATOR_FIXTUREGEN_VERSION "0.1.0" /* fixturegen that generated this code */
+#define PAPER_SPECIAL45_CALIBRATOR_SOURCE_SHA256 "650c8e8ead798bcdb55c5287a97fe5a39494725c6e4d9dea521ece6ee09f1d38" /* SHA-256 over the station's sources' bytes, in the order listed above */
+#define PAPER_SPECIAL45_CALIBRATOR_PLAN_SHA256 "011fe19c91c96de969bf626080eea11a814a3a2379c764a370ebc0b6e6ff7f36" /* SHA-256 over the plan's bytes */
+extern const char paper_special45_calibrator_fixturegen_version[6];
+extern const char paper_special45_calibrator_source_sha256[65];
+extern const char paper_special45_calibrator_plan_sha256[65];
 
 /* Sizes, from the plan. */
 #define PAPER_SPECIAL45_CALIBRATOR_N_TESTS 26

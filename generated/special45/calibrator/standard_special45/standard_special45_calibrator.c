@@ -28,6 +28,10 @@
 
 #include <math.h>
 
+const char standard_special45_calibrator_fixturegen_version[6] = STANDARD_SPECIAL45_CALIBRATOR_FIXTUREGEN_VERSION;
+const char standard_special45_calibrator_source_sha256[65] = STANDARD_SPECIAL45_CALIBRATOR_SOURCE_SHA256;
+const char standard_special45_calibrator_plan_sha256[65] = STANDARD_SPECIAL45_CALIBRATOR_PLAN_SHA256;
+
 /* The plan, the site and the fixture: constants (not mutable globals). */
 static const double sample_period_s = 0.005;
 static const double azimuth_rad = 0.2181661564992912;
