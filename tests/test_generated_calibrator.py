@@ -13,6 +13,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,3 +235,117 @@ def test_reference_model_needs_no_generated_folder_and_caches_by_freshness_hash(
     monkeypatch.setenv("FIXTUREGEN_CACHE_DIR", str(tmp_path / "blocked"))
     monkeypatch.setattr(reference, "_MODULES", {})
     np.testing.assert_allclose(ReferenceModel(sd).static(0.1, 0.3)[0], want[0][:1], rtol=0, atol=1e-13)
+
+
+# --- Cortex-M4F: cross-built through both fragments, run under qemu-arm --------------------------
+
+FIRMWARE_MAIN = r"""
+#include <math.h>
+#include "special45.h"
+#include "{plan}_calibrator.h"
+#include "recording.h"
+void app_print(const char *text);
+int driver_run(long n, const int *test_index, const double *tilt, const double *index, const double *acc,
+               const double *gyr, unsigned int options, double sample_period, unsigned int model,
+               double theta[42], double sigma[42], double density[6]);
+static void print_bits(double value) /* exact, and without printf's float support (newlib-nano) */
+{{
+    union {{ double d; unsigned long long u; }} bits;
+    char text[18];
+    int k;
+    bits.d = value;
+    for (k = 0; k < 16; ++k) {{
+        text[k] = "0123456789abcdef"[(bits.u >> (60 - 4 * k)) & 15u];
+    }}
+    text[16] = ' ';
+    text[17] = '\0';
+    app_print(text);
+}}
+int main(void)
+{{
+    static double theta[42], sigma[42], density[6];
+    float f[3], w[3];
+    const float deviations[2] = {{ 0.001F, -0.002F }};
+    int status, k;
+    app_print(special45_fixturegen_version);
+    app_print(" ");
+    app_print(special45_source_sha256);
+    app_print(" ");
+    app_print({plan}_calibrator_plan_sha256);
+    app_print("\n");
+    special45_reference_f(0.5F, 1.0F, 0.25F, 0.75F, 9.81F, deviations, f, w);
+    for (k = 0; k < 3; ++k) {{
+        print_bits((double)f[k]);
+        print_bits((double)w[k]);
+    }}
+    app_print("\n");
+    status = driver_run(N_SAMPLES, test_index, tilt, index, acc, gyr, OPTIONS, SAMPLE_PERIOD, 0u, theta, sigma, density);
+    for (k = 0; k < 42; ++k) {{
+        print_bits(theta[k]);
+    }}
+    app_print("\n");
+    return status;
+}}
+"""
+
+
+def _recording_header(test_index, tilt, index, acc, gyr, options, sample_period) -> str:
+    def array(kind, name, values):
+        return f"static const {kind} {name}[] = {{ " + ", ".join(repr(float(v)) if kind == "double" else str(int(v))
+                                                              for v in np.ravel(values)) + " };\n"
+    return (f"#define N_SAMPLES {len(test_index)}L\n#define OPTIONS {options}u\n#define SAMPLE_PERIOD {sample_period!r}\n"
+            + array("int", "test_index", test_index) + array("double", "tilt", tilt) + array("double", "index", index)
+            + array("double", "acc", acc) + array("double", "gyr", gyr))
+
+
+def _decode_bits(line: str) -> np.ndarray:
+    return np.array([np.uint64(int(word, 16)).view(np.float64) for word in line.split()])
+
+
+def test_cortex_m4_firmware_builds_through_both_fragments_and_matches_the_host(small, derivations, tmp_path):
+    """An application with the station library and the calibrator, cross-built for Cortex-M4F (hard float,
+    newlib-nano) with an ordinary toolchain file via the CMake fragment and via the make include; under
+    qemu-arm it logs the provenance strings, and its float reference and double calibration of a simulated
+    recording match the host's (independent evaluation; host-built calibrator, 1e-9 relative)."""
+    import cortex_m4
+    from codegen_reference import Reference
+
+    if not cortex_m4.have_toolchain():
+        pytest.skip("arm-none-eabi-gcc not installed (Debian gcc-arm-none-eabi, libnewlib-arm-none-eabi)")
+    plan, station_dir = small["plan"], small["dir"]
+    rec = read_recording(small["recordings"]["rates_encoders"], plan)
+    test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
+    app = tmp_path / "app"
+    app.mkdir()
+    (app / "recording.h").write_text(_recording_header(test_index, rec.tilt, rec.index, rec.acc, rec.gyr, 0, rec.dt))
+    (app / "main.c").write_text(FIRMWARE_MAIN.format(plan="small"))
+    (app / "startup.c").write_text(cortex_m4.STARTUP)
+    (app / "driver.c").write_text(driver.DRIVER.format(plan="small"))
+    sources = [app / "main.c", app / "startup.c", app / "driver.c"]
+    fragment = station_dir / "calibrator" / "small" / "small_calibrator"
+    flags = f"{' '.join(STRICT_FLAGS)} -I{app}"
+    elves = {"make": cortex_m4.make_build(app, Path(f"{fragment}.mk"), "SMALL_CALIBRATOR", sources, flags)}
+    if shutil.which("cmake"):
+        cmake = tmp_path / "cmake"
+        cmake.mkdir()
+        elves["cmake"] = cortex_m4.cmake_build(cmake, [Path(f"{fragment}.cmake")], ["fixturegen_small_calibrator"],
+                                                sources, flags)
+    for how, elf in elves.items():
+        assert cortex_m4.hard_float_abi(elf), how
+    if not cortex_m4.have_qemu():
+        pytest.skip("qemu-arm not installed (Debian qemu-user): cross-built only")
+    _, want_theta, _, _ = driver.run(small["library"], test_index, rec.acc, rec.gyr, rec.tilt, rec.index, 0, rec.dt)
+    point = np.array([[0.5, 1.0, 0.25, 0.75, 9.81, 0.001, -0.002]], dtype=np.float32).astype(np.float64)
+    f, w = Reference(derivations["special45"]).reference(point)
+    from fixturegen import __version__
+
+    for how, elf in elves.items():
+        status, text = cortex_m4.qemu_run(elf)
+        assert status == 0, (how, status, text)
+        provenance, reference, theta = text.splitlines()
+        assert provenance.split() == [__version__, plan.derivation().station.source_hash(),
+                                      __import__("fixturegen.model", fromlist=["file_hash"]).file_hash(plan.path)]
+        values = _decode_bits(reference)
+        np.testing.assert_allclose(values[0::2], f[0], rtol=0, atol=2e-6)
+        np.testing.assert_allclose(values[1::2], w[0], rtol=0, atol=1e-10)
+        assert_same(_decode_bits(theta).reshape(2, 3, 7), want_theta, f"Cortex-M4F calibrator via {how}")

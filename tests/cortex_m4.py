@@ -1,0 +1,142 @@
+"""Cross-building for a Cortex-M4F (arm-none-eabi-gcc, newlib-nano, hard float) through the generated
+CMake and make fragments, and running the result under `qemu-arm` (Debian's qemu-user).
+
+qemu-arm runs Linux user-mode programs: the application gets a `_start` that calls `main` and leaves
+through the Linux exit system call, and prints with the Linux write call (no semihosting, no crt0:
+qemu's ELF loader maps .data and zeroes .bss). The code between is exactly the firmware's: the same
+Thumb-2/FPv4-SP objects and newlib-nano's libm. qemu 7.2 refuses M-profile CPUs in user mode, so it
+runs them on an A-profile core with VFPv4 (`-cpu cortex-a15`), which executes every instruction the
+M4F build uses. Instruction counts come from `-singlestep -d exec,nochain` (one log line per executed
+instruction, each tagged with its function).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from collections import Counter
+from pathlib import Path
+
+CORTEX_M4 = ["-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-mthumb"]
+QEMU_CPU = "cortex-a15"
+
+#: An ordinary toolchain file, as a firmware project has one.
+TOOLCHAIN = f"""set(CMAKE_SYSTEM_NAME Generic)
+set(CMAKE_SYSTEM_PROCESSOR arm)
+set(CMAKE_C_COMPILER arm-none-eabi-gcc)
+set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
+set(CMAKE_C_FLAGS_INIT "{' '.join(CORTEX_M4)}")
+set(CMAKE_EXE_LINKER_FLAGS_INIT "--specs=nano.specs --specs=nosys.specs -nostartfiles")
+"""
+
+#: Startup and output for qemu-arm: Linux system calls from Thumb code.
+STARTUP = r"""
+#include <stddef.h>
+int main(void);
+void app_print(const char *text);
+void _start(void);
+static long app_syscall(long number, long a, long b, long c)
+{
+    register long r0 __asm__("r0") = a;
+    register long r1 __asm__("r1") = b;
+    register long r2 __asm__("r2") = c;
+    register long r7 __asm__("r7") = number;
+    __asm__ volatile("svc 0" : "+r"(r0) : "r"(r1), "r"(r2), "r"(r7) : "memory");
+    return r0;
+}
+void app_print(const char *text)
+{
+    size_t n = 0;
+    while (text[n] != '\0') {
+        ++n;
+    }
+    (void)app_syscall(4, 1, (long)text, (long)n);
+}
+void _start(void)
+{
+    (void)app_syscall(1, main(), 0, 0);
+    for (;;) {
+    }
+}
+"""
+
+
+def have_toolchain() -> bool:
+    return shutil.which("arm-none-eabi-gcc") is not None
+
+
+def have_qemu() -> bool:
+    return shutil.which("qemu-arm") is not None
+
+
+def run(command, **kwargs) -> subprocess.CompletedProcess:
+    result = subprocess.run(command, capture_output=True, text=True, **kwargs)
+    assert result.returncode == 0, f"{' '.join(map(str, command))}\n{result.stdout}\n{result.stderr}"
+    return result
+
+
+def cmake_build(folder: Path, fragments: list[Path], targets: list[str], sources: list[Path], flags: str = "") -> Path:
+    """Configure and build `app` from `sources` with the fragments, through the toolchain file; `flags`
+    (warnings, include folders) go to every target, the library's too (the CPU flags stay the toolchain's)."""
+    (folder / "toolchain.cmake").write_text(TOOLCHAIN)
+    includes = "".join(f'include("{f}")\n' for f in fragments)
+    options = " ".join(f'"{flag}"' for flag in flags.split())
+    (folder / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(firmware C)\n" + f"add_compile_options({options})\n" + includes
+        + f"add_executable(app {' '.join(str(s) for s in sources)})\n"
+        + f"target_link_libraries(app PRIVATE {' '.join(targets)})\n")
+    build = folder / "build"
+    run(["cmake", "-S", str(folder), "-B", str(build), f"-DCMAKE_TOOLCHAIN_FILE={folder / 'toolchain.cmake'}",
+         "-DCMAKE_BUILD_TYPE=Release"])
+    run(["cmake", "--build", str(build)])
+    return build / "app"
+
+
+def make_build(folder: Path, fragment: Path, prefix: str, sources: list[Path], flags: str = "") -> Path:
+    """Build `app` with the make include, CC and CFLAGS set as for any cross build."""
+    (folder / "Makefile").write_text(
+        f"include {fragment}\n"
+        f"CC := arm-none-eabi-gcc\nCFLAGS := {' '.join(CORTEX_M4)} -O2 {flags}\n"
+        "LDFLAGS := --specs=nano.specs --specs=nosys.specs -nostartfiles\n"
+        f"app: {' '.join(str(s) for s in sources)} $({prefix}_SRCS)\n"
+        f"\t$(CC) $(CFLAGS) $({prefix}_CPPFLAGS) $(LDFLAGS) $^ -o $@ $({prefix}_LDLIBS)\n")
+    run(["make", "-s", "-C", str(folder), "app"])
+    return folder / "app"
+
+
+def hard_float_abi(elf: Path) -> bool:
+    """The executable passes floats in VFP registers (the link would fail with a soft-float libm)."""
+    attributes = run(["arm-none-eabi-readelf", "-A", str(elf)]).stdout
+    return "Tag_ABI_VFP_args: VFP registers" in attributes
+
+
+def qemu_run(elf: Path, log: Path | None = None, timeout: float = 600) -> tuple[int, str]:
+    """(exit status, stdout) of the program under qemu-arm; with `log`, every instruction is logged there."""
+    command = ["qemu-arm", "-cpu", QEMU_CPU]
+    if log is not None:
+        command += ["-singlestep", "-d", "exec,nochain", "-D", str(log)]
+    result = subprocess.run([*command, str(elf)], capture_output=True, text=True, timeout=timeout)
+    return result.returncode, result.stdout
+
+
+def instructions_by_function(log: Path) -> Counter:
+    """Executed instructions per function symbol, from qemu's exec log."""
+    counts: Counter = Counter()
+    pattern = re.compile(r"^Trace .*\] (\S+)$")
+    with open(log) as handle:
+        for line in handle:
+            match = pattern.match(line.rstrip("\n"))
+            if match:
+                counts[match.group(1)] += 1
+    return counts
+
+
+def stack_usage(folder: Path) -> dict[str, int]:
+    """Bytes of stack per function, from gcc's -fstack-usage files below `folder`."""
+    usage = {}
+    for path in folder.rglob("*.su"):
+        for line in path.read_text().splitlines():
+            location, size, _ = line.split("\t")
+            usage[location.rsplit(":", 1)[-1]] = int(size)
+    return usage
