@@ -349,3 +349,25 @@ def test_cortex_m4_firmware_builds_through_both_fragments_and_matches_the_host(s
         np.testing.assert_allclose(values[0::2], f[0], rtol=0, atol=2e-6)
         np.testing.assert_allclose(values[1::2], w[0], rtol=0, atol=1e-10)
         assert_same(_decode_bits(theta).reshape(2, 3, 7), want_theta, f"Cortex-M4F calibrator via {how}")
+
+
+#: MISRA C:2012 findings in the generated calibrators, all advisory; docs/codegen.md gives the reason for each.
+CALIBRATOR_MISRA_ACCEPTED = {"2.5", "8.7", "8.9", "15.5"}
+
+
+def test_shipped_calibrators_are_cppcheck_clean_with_only_documented_advisory_misra_findings():
+    from test_codegen_c import misra_findings
+
+    if shutil.which("cppcheck") is None:
+        pytest.skip("cppcheck not installed (Debian package cppcheck)")
+    sources = sorted((ROOT / "generated").glob("*/calibrator/*/*_calibrator.c"))
+    assert sources
+    for source in sources:
+        station = source.parents[2]
+        include = ["-I", str(source.parent), "-I", str(station / "c")]
+        clean = subprocess.run(["cppcheck", "-q", "--enable=all", "--std=c99", "--error-exitcode=1",
+                                "--suppress=missingIncludeSystem", "--suppress=unusedFunction", *include, str(source),
+                                str(station / "c" / f"{station.name}.c")], capture_output=True, text=True)
+        assert clean.returncode == 0, clean.stderr
+        found, text = misra_findings(source, defines=include)
+        assert found <= CALIBRATOR_MISRA_ACCEPTED, f"{source.name}: {sorted(found - CALIBRATOR_MISRA_ACCEPTED)}\n{text}"

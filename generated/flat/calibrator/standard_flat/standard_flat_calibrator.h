@@ -113,7 +113,10 @@ typedef struct {
     double sample_period; /* s */
     int increments;
     int cached_test; /* last reference, reused while the angles do not change */
-    double cached_tilt, cached_index, cached_f[3], cached_w[3];
+    double cached_tilt;
+    double cached_index;
+    double cached_f[3];
+    double cached_w[3];
 } standard_flat_calibrator_state;
 
 /* The coefficients: theta[triad][axis][column] = row `axis` of [bias | K | diag(K2)] (accelerometer)
@@ -124,7 +127,9 @@ typedef struct {
     double noise_density[2][3]; /* m/s/sqrt(s), rad/sqrt(s): estimated from the residuals */
     double sigma_scale[2][3]; /* factor in sigma where the test means scatter beyond white noise, else 1 */
     int n_parameters[2]; /* estimated coefficients per triad */
-    int failed_triad, failed_axis, failed_test; /* where an error was found, else -1 */
+    int failed_triad;
+    int failed_axis;
+    int failed_test; /* where an error was found, else -1 */
 } standard_flat_calibrator_solution;
 
 /* standard_flat_calibrator_init: zero the sums.

@@ -134,12 +134,13 @@ static const double gl_weight[3] = { 0.2777777777777778, 0.4444444444444444, 0.2
 /* Offset of entry (i, j), i <= j, in the packed upper triangle of a 10x10 matrix. */
 static int packed(int i, int j)
 {
-    return i * 10 - (i * (i - 1)) / 2 + (j - i);
+    return ((i * 10) - ((i * (i - 1)) / 2)) + (j - i);
 }
 
 void paper_special45_calibrator_init(paper_special45_calibrator_state *state, unsigned int options)
 {
-    int t, k;
+    int t;
+    int k;
     for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
         for (k = 0; k < PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE; ++k) {
             state->gram[t][0][k] = 0.0;
@@ -152,7 +153,11 @@ void paper_special45_calibrator_init(paper_special45_calibrator_state *state, un
         state->deviations[k] = ((options & PAPER_SPECIAL45_CALIBRATOR_NO_COMPENSATION) != 0u) ? 0.0 : measured_deviations[k];
     }
     state->sample_period = sample_period_s;
-    state->increments = ((options & PAPER_SPECIAL45_CALIBRATOR_INCREMENTS) != 0u) ? 1 : 0;
+    if ((options & PAPER_SPECIAL45_CALIBRATOR_INCREMENTS) != 0u) {
+        state->increments = 1;
+    } else {
+        state->increments = 0;
+    }
     state->cached_test = -1;
     state->cached_tilt = 0.0;
     state->cached_index = 0.0;
@@ -192,15 +197,16 @@ int paper_special45_calibrator_test_index(long test_id)
 static void motion(const double deviations[2], double tilt, double index, double tilt_rate,
                    double index_rate, double f[3], double w[3])
 {
-    double u_tilt[3], u_index[3];
+    double u_tilt[3];
+    double u_index[3];
     int k;
     special45_reference(tilt, index, azimuth_rad, latitude_rad, gravity_m_s2, deviations, f, w);
-    if (tilt_rate == 0.0 && index_rate == 0.0) {
+    if ((tilt_rate == 0.0) && (index_rate == 0.0)) {
         return; /* at rest: adding 0 * u would change no value */
     }
     special45_rate_axes(tilt, index, deviations, u_tilt, u_index);
     for (k = 0; k < 3; ++k) {
-        w[k] = (w[k] + tilt_rate * u_tilt[k]) + index_rate * u_index[k];
+        w[k] = (w[k] + (tilt_rate * u_tilt[k])) + (index_rate * u_index[k]);
     }
 }
 
@@ -209,23 +215,24 @@ static void references(paper_special45_calibrator_state *state, int test, double
     int k;
     const double tilt_rate = (test_axes[test] == 1) ? test_rate[test] : 0.0;
     const double index_rate = (test_axes[test] == 2) ? test_rate[test] : 0.0;
-    if (state->cached_test == test && state->cached_tilt == tilt && state->cached_index == index) {
+    if ((state->cached_test == test) && (state->cached_tilt == tilt) && (state->cached_index == index)) {
         for (k = 0; k < 3; ++k) {
             f[k] = state->cached_f[k];
             w[k] = state->cached_w[k];
         }
         return;
     }
-    if (test_axes[test] != 0 && state->increments != 0) {
+    if ((test_axes[test] != 0) && (state->increments != 0)) {
         int j;
         for (k = 0; k < 3; ++k) {
             f[k] = 0.0;
             w[k] = 0.0;
         }
         for (j = 0; j < 3; ++j) {
-            double f_node[3], w_node[3];
+            double f_node[3];
+            double w_node[3];
             const double back = gl_back[j] * state->sample_period;
-            motion(state->deviations, tilt - tilt_rate * back, index - index_rate * back, tilt_rate, index_rate,
+            motion(state->deviations, tilt - (tilt_rate * back), index - (index_rate * back), tilt_rate, index_rate,
                    f_node, w_node);
             for (k = 0; k < 3; ++k) {
                 f[k] += f_node[k] * gl_weight[j];
@@ -308,15 +315,18 @@ static void accumulate(double gram[PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE], const 
 int paper_special45_calibrator_add_sample(paper_special45_calibrator_state *state, int test_index, double tilt, double index,
                                            const double acc[3], const double gyr[3])
 {
-    double f[3], w[3], va[10], vg[10];
+    double f[3];
+    double w[3];
+    double va[10];
+    double vg[10];
     unsigned long position;
     int k;
-    if (test_index < 0 || test_index >= PAPER_SPECIAL45_CALIBRATOR_N_TESTS) {
+    if ((test_index < 0) || (test_index >= PAPER_SPECIAL45_CALIBRATOR_N_TESTS)) {
         return PAPER_SPECIAL45_CALIBRATOR_ERROR_TEST_INDEX;
     }
     position = state->position[test_index];
     state->position[test_index] = position + 1u;
-    if (test_limit[test_index] != 0u && position >= test_limit[test_index]) {
+    if ((test_limit[test_index] != 0u) && (position >= test_limit[test_index])) {
         return PAPER_SPECIAL45_CALIBRATOR_SKIPPED_AFTER_TURNS;
     }
     if (!isfinite(tilt) || !isfinite(index)) {
@@ -347,17 +357,24 @@ int paper_special45_calibrator_add_sample(paper_special45_calibrator_state *stat
 int paper_special45_calibrator_add_sample_commanded(paper_special45_calibrator_state *state, int test_index, const double acc[3],
                                                      const double gyr[3])
 {
-    double tilt, index, relative;
-    if (test_index < 0 || test_index >= PAPER_SPECIAL45_CALIBRATOR_N_TESTS) {
+    double tilt;
+    double index;
+    unsigned long steps;
+    if ((test_index < 0) || (test_index >= PAPER_SPECIAL45_CALIBRATOR_N_TESTS)) {
         return PAPER_SPECIAL45_CALIBRATOR_ERROR_TEST_INDEX;
     }
-    relative = (double)(state->position[test_index] + (state->increments != 0 ? 1u : 0u)) * state->sample_period;
+    steps = state->position[test_index];
+    if (state->increments != 0) {
+        steps += 1u; /* an increment's stamp is the end of its interval */
+    }
     tilt = start_tilt[test_index];
     index = start_index[test_index];
     if (test_axes[test_index] == 1) {
-        tilt += test_rate[test_index] * relative;
+        tilt += test_rate[test_index] * ((double)steps * state->sample_period);
     } else if (test_axes[test_index] == 2) {
-        index += test_rate[test_index] * relative;
+        index += test_rate[test_index] * ((double)steps * state->sample_period);
+    } else {
+        /* static: the start angles */
     }
     return paper_special45_calibrator_add_sample(state, test_index, tilt, index, acc, gyr);
 }
@@ -365,20 +382,27 @@ int paper_special45_calibrator_add_sample_commanded(paper_special45_calibrator_s
 /* The columns of z that sensor axis `axis` of triad `triad` estimates, ascending; returns how many. */
 static int model_columns(int triad, int axis, unsigned int model, int columns[7])
 {
-    const unsigned int lower = (triad == 0) ? PAPER_SPECIAL45_CALIBRATOR_ACCELEROMETER_K_LOWER : PAPER_SPECIAL45_CALIBRATOR_GYROSCOPE_K_LOWER;
-    int j, n = 0;
-    columns[n++] = 0;
+    unsigned int lower = PAPER_SPECIAL45_CALIBRATOR_GYROSCOPE_K_LOWER;
+    int j;
+    int n = 1;
+    if (triad == 0) {
+        lower = PAPER_SPECIAL45_CALIBRATOR_ACCELEROMETER_K_LOWER;
+    }
+    columns[0] = 0;
     for (j = 0; j < 3; ++j) {
-        if ((model & lower) == 0u || j <= axis) {
-            columns[n++] = 1 + j;
+        if (((model & lower) == 0u) || (j <= axis)) {
+            columns[n] = 1 + j;
+            ++n;
         }
     }
-    if (triad == 0 && (model & PAPER_SPECIAL45_CALIBRATOR_ACCELEROMETER_K2) != 0u) {
-        columns[n++] = 4 + axis;
+    if ((triad == 0) && ((model & PAPER_SPECIAL45_CALIBRATOR_ACCELEROMETER_K2) != 0u)) {
+        columns[n] = 4 + axis;
+        ++n;
     }
-    if (triad == 1 && (model & PAPER_SPECIAL45_CALIBRATOR_GYROSCOPE_G) != 0u) {
+    if ((triad == 1) && ((model & PAPER_SPECIAL45_CALIBRATOR_GYROSCOPE_G) != 0u)) {
         for (j = 0; j < 3; ++j) {
-            columns[n++] = 4 + j;
+            columns[n] = 4 + j;
+            ++n;
         }
     }
     return n;
@@ -388,7 +412,12 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
 {
     const double weight = state->sample_period; /* per sample: 1 / sample rate, the same for every test */
     double total = 0.0;
-    int t, triad, axis, a, b, k;
+    int t;
+    int triad;
+    int axis;
+    int a;
+    int b;
+    int k;
     solution->failed_triad = -1;
     solution->failed_axis = -1;
     solution->failed_test = -1;
@@ -416,8 +445,16 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
     for (triad = 0; triad < 2; ++triad) {
         for (axis = 0; axis < 3; ++axis) {
             int c[7];
-            double A[7][7], r[7], s[7], L[7][7], Linv[7][7], y[7], x[7];
-            double rss = 0.0, dof, density;
+            double A[7][7];
+            double r[7];
+            double s[7];
+            double L[7][7];
+            double Linv[7][7];
+            double y[7];
+            double x[7];
+            double rss = 0.0;
+            double dof;
+            double density;
             const int p = model_columns(triad, axis, model, c);
             const int e = 7 + axis;
             solution->n_parameters[triad] += p;
@@ -496,9 +533,9 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
                 for (a = 0; a < p; ++a) {
                     double row = 0.0;
                     for (b = 0; b < p; ++b) {
-                        row += (a <= b ? gram[packed(c[a], c[b])] : gram[packed(c[b], c[a])]) * x[b];
+                        row += ((a <= b) ? gram[packed(c[a], c[b])] : gram[packed(c[b], c[a])]) * x[b];
                     }
-                    sum += x[a] * (row - 2.0 * gram[packed(c[a], e)]);
+                    sum += x[a] * (row - (2.0 * gram[packed(c[a], e)]));
                 }
                 rss += weight * sum;
             }
@@ -508,7 +545,7 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
                 solution->failed_axis = axis;
                 return PAPER_SPECIAL45_CALIBRATOR_ERROR_NO_DEGREES_OF_FREEDOM;
             }
-            density = sqrt((rss > 0.0 ? rss : 0.0) / dof);
+            density = sqrt(((rss > 0.0) ? rss : 0.0) / dof);
             solution->noise_density[triad][axis] = density;
             /* sigma: diag of the inverse, (L^-1)^T L^-1, from L^-1 by forward substitution. */
             for (b = 0; b < p; ++b) {
@@ -538,7 +575,8 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
                 int tests = 0;
                 for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
                     const double *gram = state->gram[t][triad];
-                    double mean, n;
+                    double mean;
+                    double n;
                     if (state->count[t] == 0u) {
                         continue;
                     }
@@ -551,10 +589,11 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
                     chi2 += mean * mean;
                     ++tests;
                 }
-                if (tests - p >= 3) {
-                    const double nu = (double)(tests - p);
-                    const double h = 1.0 - 2.0 / (9.0 * nu) + 2.326 * sqrt(2.0 / (9.0 * nu));
-                    if (chi2 > nu * h * h * h) {
+                const int free_tests = tests - p;
+                if (free_tests >= 3) {
+                    const double nu = (double)free_tests;
+                    const double h = (1.0 - (2.0 / (9.0 * nu))) + (2.326 * sqrt(2.0 / (9.0 * nu)));
+                    if (chi2 > (nu * h * h * h)) {
                         const double scale = sqrt(chi2 / nu);
                         solution->sigma_scale[triad][axis] = scale;
                         for (b = 0; b < p; ++b) {
