@@ -6,9 +6,13 @@ generators, compiled with the same flags and called the same way, in one run. No
 Each implementation sits in its own translation unit behind `void impl(const double in[7],
 double out[6])` and is called through a volatile function-pointer table over the same 1024
 precomputed random inputs (tilt, index, A uniform over a turn, lat over +-90 deg, g 9.78..9.84,
-deviations within their declared +-1 deg). All are checked against the generated C (<= 1e-12)
-first; then a warm-up run each, then `--repeats` repeats, each running every implementation in a
-new random order (fixed seed), pinned to one core; ns/call reported as median, min and IQR.
+deviations within their declared +-1 deg). The ratios are to a fair hand-written kernel (constants
+folded, rotations unrolled, one sincos per angle: what a competent engineer writes) and to the sin/cos
+floor (the 6 sincos calls that any implementation needs, alone); the old naive hand-written kernel
+(matrices in loops, 11 sincos) stays as a labelled row. All but the floor are checked against the
+generated C (<= 1e-12) first; then a warm-up run each, then `--repeats` repeats, each running every implementation in a
+new random order (fixed seed), pinned to one core; CPU ns/call (CLOCK_PROCESS_CPUTIME_ID) reported as
+median, min and IQR, with the wall-clock median beside it.
 Instructions per call come from callgrind (deterministic); runtime libm trig calls from the same
 objects linked with --wrap=sin,cos,sincos; "trig call sites" are the static calls in the object.
 The numpy part times the generated numpy `reference` and lambdify(cse=True) of the derivation's
@@ -47,9 +51,62 @@ from fixturegen.model.symbols import AZIMUTH, G, INDEX, LAT, TILT  # noqa: E402
 FLAGS = ["-O2"]
 STATION = ROOT / "fixtures" / "stations" / "special45.yaml"
 
+#: The fair baseline: what a competent engineer writes by hand from the files' chains. Constants folded
+#: (Rx(-pi/4) Rx(-pi/4) = Rx(-pi/2) is a signed permutation, Rx(pi/4) Rx(alpha3) = Rx(alpha3 + pi/4)),
+#: one sin/cos pair per angle (gcc fuses each into one sincos), and the two vectors (-g e3 and the
+#: earth rate in N) rotated through the chain one unrolled elementary rotation at a time.
+FAIR = r"""
+#include <math.h>
+static void rx(double c, double s, double v[3]) {
+    const double y = c * v[1] + s * v[2];
+    v[2] = c * v[2] - s * v[1];
+    v[1] = y;
+}
+static void rz(double c, double s, double v[3]) {
+    const double x = c * v[0] + s * v[1];
+    v[1] = c * v[1] - s * v[0];
+    v[0] = x;
+}
+void impl_fair(const double in[7], double out[6]) {
+    const double sA = sin(in[2]), cA = cos(in[2]), st = sin(in[0]), ct = cos(in[0]);
+    const double si = sin(in[1]), ci = cos(in[1]), s2 = sin(in[5]), c2 = cos(in[5]);
+    const double q3 = in[6] + 0.78539816339744831, s3 = sin(q3), c3 = cos(q3);
+    const double omega = 7.292115e-5;
+    double f[3] = {0.0, 0.0, -in[4]}, w[3] = {omega * cos(in[3]), 0.0, -omega * sin(in[3])}, t;
+    rz(cA, sA, f); rz(cA, sA, w);             /* turntable: azimuth A */
+    rx(ct, st, f); rx(ct, st, w);             /* tilt */
+    rz(ci, si, f); rz(ci, si, w);             /* fixture: index */
+    t = f[1]; f[1] = -f[2]; f[2] = t;         /* setting and its undoing: Rx(-pi/2) */
+    t = w[1]; w[1] = -w[2]; w[2] = t;
+    rz(c2, -s2, f); rz(c2, -s2, w);           /* plate angle error alpha2 */
+    rx(c3, s3, f); rx(c3, s3, w);             /* back to the setting, with alpha3 */
+    out[0] = f[0]; out[1] = f[1]; out[2] = f[2]; out[3] = w[0]; out[4] = w[1]; out[5] = w[2];
+}
+"""
+
+#: The sin/cos floor: only the one sin/cos pair per distinct angle that any implementation needs (A,
+#: tilt, index, lat, alpha2, alpha3), summed so that none is optimised away; not a valid result.
+FLOOR = r"""
+#include <math.h>
+void impl_floor(const double in[7], double out[6]) {
+    double sum = 0.0;
+    int k;
+    for (k = 0; k < 7; ++k) {
+        if (k != 4) {
+            sum += sin(in[k]) * cos(in[k]);
+        }
+    }
+    for (k = 0; k < 6; ++k) {
+        out[k] = sum;
+    }
+}
+"""
+
+#: The old baseline, kept labelled: a naive hand-written kernel (sin/cos of the constant 45 deg at run
+#: time, every rotation as a matrix through loops; 11 sincos).
 HANDWRITTEN = r"""
 #include <math.h>
-/* Straightforward: every rotation of the files' chains as a matrix, multiplied in order. */
+/* Naive: every rotation of the files' chains as a matrix, multiplied in order. */
 static void rot(char axis, double q, double r[3][3]) {
     const double c = cos(q), s = sin(q);
     int i, j;
@@ -105,6 +162,8 @@ static double uniform(void) {  /* PCG-style LCG, fixed seed: the same inputs for
     return (double)(state >> 11) / 9007199254740992.0;
 }
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
+/* CPU time of this process: on a shared machine, time spent descheduled is not the code's */
+static double cpu(void) { struct timespec t; clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
 static double run(unsigned i, long calls) {
     double out[6], sink = 0.0;
     for (long c = 0; c < calls; ++c) { impls[i](inputs[c & (N_IN - 1)], out); sink += out[c & 3]; }
@@ -148,9 +207,9 @@ int main(int argc, char **argv) {
             order[i] = order[j]; order[j] = t;
         }
         for (unsigned k = 0; k < N_IMPL; ++k) {
-            const double t0 = now();
+            const double t0 = now(), c0 = cpu();
             sink += run(order[k], calls);
-            printf("%%d %%u %%.3f\n", r, order[k], (now() - t0) / calls * 1e9);
+            printf("%%d %%u %%.3f %%.3f\n", r, order[k], (now() - t0) / calls * 1e9, (cpu() - c0) / calls * 1e9);
         }
     }
     fprintf(stderr, "%%g\n", sink);
@@ -182,6 +241,9 @@ int main(void) {
 }
 """
 
+
+
+FLOOR_NAME = "sin/cos floor (the 6 sincos alone)"
 
 
 def compile_object(source: Path, compiler: str, extra=()) -> Path:
@@ -388,14 +450,20 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as folder:
         build = Path(folder)
         (build / "impl_handwritten.c").write_text(HANDWRITTEN)
+        (build / "impl_fair.c").write_text(FAIR)
+        (build / "impl_floor.c").write_text(FLOOR)
         sympy_c, sympy_seconds = sympy_source(sd, build)
         eigen = Path(casadi.__file__).parent / "include" / "eigen3"
         sources = [("generated (fixturegen)", "impl_generated", generated_source(sd, build), "gcc", ["-std=c99"]),
-                   ("hand-written (matrices)", "impl_handwritten", build / "impl_handwritten.c", "gcc", ["-std=c99"]),
+                   ("hand-written, fair (folded, unrolled, one sincos per angle)", "impl_fair", build / "impl_fair.c",
+                    "gcc", ["-std=c99"]),
+                   ("hand-written, naive (matrices in loops, sin/cos of 45 deg at run time)", "impl_handwritten",
+                    build / "impl_handwritten.c", "gcc", ["-std=c99"]),
                    ("CasADi codegen", "impl_casadi", casadi_source(sd, build), "gcc", ["-std=c99"]),
                    ("SymForce C++", "impl_symforce", symforce_source(build), "g++",
                     ["-std=c++17", f"-I{eigen}", f"-I{build}"]),
-                   ("SymPy simplify+CSE", "impl_sympy", sympy_c, "gcc", ["-std=c99"])]
+                   ("SymPy simplify+CSE", "impl_sympy", sympy_c, "gcc", ["-std=c99"]),
+                   (FLOOR_NAME, "impl_floor", build / "impl_floor.c", "gcc", ["-std=c99"])]
         objects = [compile_object(src, cc, extra) for _, _, src, cc, extra in sources]
         symbols = [symbol for _, symbol, *_ in sources]
         names = [name for name, *_ in sources]
@@ -413,7 +481,7 @@ def main() -> int:
         if args.keep:
             subprocess.run(["cp", "-r", str(build), args.keep], check=True)
         agree = subprocess.run([str(exe), "agree"], capture_output=True, text=True, check=True).stdout.split()
-        differences = [float(agree[2 * i + 1]) for i in range(len(sources))]
+        differences = [float(agree[2 * i + 1]) for i in range(len(sources) - 1)]  # the floor computes nothing valid
         if not all(d <= 1e-12 for d in differences):
             print("implementations disagree:", dict(zip(names, differences)))
             return 1
@@ -430,26 +498,31 @@ def main() -> int:
             print(run.stdout, run.stderr)
             return 1
         times: dict[int, list[float]] = {}
+        wall: dict[int, list[float]] = {}
         for line in run.stdout.splitlines():
-            _, index, ns = line.split()
-            times.setdefault(int(index), []).append(float(ns))
+            _, index, wall_ns, cpu_ns = line.split()
+            times.setdefault(int(index), []).append(float(cpu_ns))
+            wall.setdefault(int(index), []).append(float(wall_ns))
         stats = [summary(times[i]) for i in range(len(sources))]
-        base, base_instr = stats[1][0], instructions.get(1)
+        base, base_instr = stats[1][0], instructions.get(1)  # the fair hand-written kernel
+        floor, floor_instr = stats[-1][0], instructions.get(len(sources) - 1)
         with open("/proc/loadavg") as f:
             load = f.read().split()[0]
         print(f"special45 reference, gcc {' '.join(FLAGS)}, pinned to cpu {cpu}, {args.calls} calls per repeat, "
               f"{args.repeats} repeats in a random order each (seed {args.seed}), load average {load} "
               f"(SymPy simplify took {sympy_seconds:.1f} s); all agree with the generated C to "
               f"{max(differences):.1e}")
-        print("| implementation | median ns/call | min | IQR | ratio to hand-written | instructions/call | "
-              "ratio | libm trig calls per call | trig call sites |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        print("| implementation | median CPU ns/call | min | IQR | median wall ns/call | ratio to fair hand-written | "
+              "ratio to sin/cos floor | instructions/call | ratio to fair | ratio to floor | libm trig calls per call | "
+              "trig call sites |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for i, (name, obj) in enumerate(zip(names, objects)):
             median, low, iqr = stats[i]
             only = "special45_reference" if i == 0 else None
             count = instructions.get(i)
-            counted = f"{count:.0f} | {count / base_instr:.2f}" if count else "- | -"
-            print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {median / base:.2f} | {counted} | "
+            counted = f"{count:.0f} | {count / base_instr:.2f} | {count / floor_instr:.2f}" if count else "- | - | -"
+            print(f"| {name} | {median:.1f} | {low:.1f} | {iqr:.1f} | {statistics.median(wall[i]):.1f} | "
+                  f"{median / base:.2f} | {median / floor:.2f} | {counted} | "
                   f"{runtime_trig[i]} | {trig_calls(obj, only)} |")
     numpy_times, worst = numpy_benchmark(sd, args.numpy_repeats, seed=args.seed)
     print()

@@ -279,7 +279,8 @@ int main(void)
         print_bits((double)w[k]);
     }}
     app_print("\n");
-    status = driver_run(N_SAMPLES, test_index, tilt, index, acc, gyr, OPTIONS, SAMPLE_PERIOD, 0u, theta, sigma, density);
+    status = driver_run(N_SAMPLES, test_index, tilt, index, acc, gyr, OPTIONS, SAMPLE_PERIOD, 0u, theta, sigma,
+                        density);
     for (k = 0; k < 42; ++k) {{
         print_bits(theta[k]);
     }}
@@ -293,7 +294,8 @@ def _recording_header(test_index, tilt, index, acc, gyr, options, sample_period)
     def array(kind, name, values):
         return f"static const {kind} {name}[] = {{ " + ", ".join(repr(float(v)) if kind == "double" else str(int(v))
                                                               for v in np.ravel(values)) + " };\n"
-    return (f"#define N_SAMPLES {len(test_index)}L\n#define OPTIONS {options}u\n#define SAMPLE_PERIOD {sample_period!r}\n"
+    return (f"#define N_SAMPLES {len(test_index)}L\n#define OPTIONS {options}u\n"
+            f"#define SAMPLE_PERIOD {sample_period!r}\n"
             + array("int", "test_index", test_index) + array("double", "tilt", tilt) + array("double", "index", index)
             + array("double", "acc", acc) + array("double", "gyr", gyr))
 
