@@ -140,3 +140,61 @@ def stack_usage(folder: Path) -> dict[str, int]:
             location, size, _ = line.split("\t")
             usage[location.rsplit(":", 1)[-1]] = int(size)
     return usage
+
+
+REFERENCE_F_MAIN = r"""
+#include "{station}.h"
+void app_print(const char *text);
+static const float points[{n}][{width}] = {{ {points} }};
+static void print_bits(float value)
+{{
+    union {{ float f; unsigned int u; }} bits;
+    char text[10];
+    int k;
+    bits.f = value;
+    for (k = 0; k < 8; ++k) {{
+        text[k] = "0123456789abcdef"[(bits.u >> (28 - 4 * k)) & 15u];
+    }}
+    text[8] = ' ';
+    text[9] = '\0';
+    app_print(text);
+}}
+int main(void)
+{{
+    int n, k;
+    for (n = 0; n < {n}; ++n) {{
+        float f[3], w[3];
+        {station}_reference_f(points[n][0], points[n][1], points[n][2], points[n][3], points[n][4], {deviations}f, w);
+        for (k = 0; k < 3; ++k) {{
+            print_bits(f[k]);
+        }}
+        for (k = 0; k < 3; ++k) {{
+            print_bits(w[k]);
+        }}
+        app_print("\n");
+    }}
+    return 0;
+}}
+"""
+
+
+def reference_f_with_newlib(c_folder: Path, station: str, points, build: Path):
+    """f_B, w_B ((N, 3) each) of `<station>_reference_f` at float `points` (N, 5 + n_dev), built for the
+    Cortex-M4F with newlib-nano's libm and run under qemu-arm."""
+    import numpy as np
+
+    points = np.asarray(points, dtype=np.float32)
+    text = ", ".join("{" + ", ".join(f"{float(v)!r}F" for v in row) + "}" for row in points)
+    main = build / "reference_main.c"
+    main.write_text(REFERENCE_F_MAIN.format(station=station, n=len(points), width=points.shape[1], points=text,
+                                            deviations="&points[n][5], " if points.shape[1] > 5 else ""))
+    (build / "startup.c").write_text(STARTUP)
+    elf = build / "reference_newlib"
+    run(["arm-none-eabi-gcc", *CORTEX_M4, "-O2", "-std=c99", f"-I{c_folder}", "--specs=nano.specs",
+         "--specs=nosys.specs", "-nostartfiles", str(main), str(build / "startup.c"), str(c_folder / f"{station}.c"),
+         "-o", str(elf), "-lm"])
+    status, out = qemu_run(elf)
+    assert status == 0, status
+    words = np.array([[int(word, 16) for word in line.split()] for line in out.splitlines()], dtype=np.uint32)
+    values = words.view(np.float32).astype(np.float64)
+    return values[:, :3], values[:, 3:]

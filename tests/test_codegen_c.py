@@ -77,6 +77,32 @@ def test_c_matches_independent_evaluation(derivations, c_libraries, station, pre
             assert error <= TOLERANCE[precision], f"{station}_{spec.name}.{argument.name} ({precision}): {error:.3g}"
 
 
+@pytest.mark.parametrize("libm", ["glibc", "newlib"])
+@pytest.mark.parametrize("station", STATION_NAMES)
+def test_float_reference_error_within_the_bound_that_grows_with_the_chain(rendered, derivations, c_libraries,
+                                                                         tmp_path, station, libm):
+    """f_B, w_B of `reference_f` at 1000 random float inputs against the independent evaluation at the same
+    inputs: within accuracy.reference_float_bound (rotation steps of the canonical chain), with glibc's libm
+    (host) and with newlib-nano's (Cortex-M4F build under qemu-arm)."""
+    import cortex_m4
+    from fixturegen.codegen.accuracy import reference_float_bound
+
+    sd = derivations[station]
+    point = random_inputs(sd, POINTS).astype(np.float32).astype(np.float64)
+    if libm == "glibc":
+        f, w = CFunctions(c_libraries[station], station_functions(sd), "float")("reference", station, point)
+    else:
+        if not (cortex_m4.have_toolchain() and cortex_m4.have_qemu()):
+            pytest.skip("needs arm-none-eabi-gcc + libnewlib-arm-none-eabi and qemu-user")
+        f, w = cortex_m4.reference_f_with_newlib(rendered[0] / station / "c", station, point, tmp_path)
+    want_f, want_w = Reference(sd).reference(point)
+    bound = reference_float_bound(sd)
+    f_error = np.max(np.abs(f - want_f) / point[:, 4:5])
+    w_error = np.max(np.abs(w - want_w))
+    assert f_error <= bound.f_per_g, f"{station} {libm}: f_B error {f_error:.3g} g > {bound.f_per_g:.3g} g"
+    assert w_error <= bound.w, f"{station} {libm}: w_B error {w_error:.3g} > {bound.w:.3g}"
+
+
 @pytest.mark.parametrize("station", STATION_NAMES)
 def test_c_fails_on_a_wrong_value(derivations, c_libraries, station):
     """The comparison can fail: a deviation off by 1e-9 rad shows in f_B above the tolerance."""
