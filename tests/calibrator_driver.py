@@ -52,6 +52,37 @@ int driver_run(long n, const int *test_index, const double *tilt, const double *
     }}
     return status;
 }}
+/* The same with the float variant: float samples and angles, float sums, the solve in double. */
+int driver_run_f(long n, const int *test_index, const float *tilt, const float *index, const float *acc,
+                 const float *gyr, unsigned int options, double sample_period, unsigned int model,
+                 double theta[42], double sigma[42], double density[6])
+{{
+    static {plan}_calibrator_state_f state; /* static: large for a stack */
+    {plan}_calibrator_solution solution;
+    long s;
+    int status, k;
+    {plan}_calibrator_init_f(&state, options);
+    if (sample_period > 0.0) {{
+        {plan}_calibrator_set_sample_period_f(&state, sample_period);
+    }}
+    for (s = 0; s < n; ++s) {{
+        status = (tilt != NULL)
+            ? {plan}_calibrator_add_sample_f(&state, test_index[s], tilt[s], index[s], acc + 3 * s, gyr + 3 * s)
+            : {plan}_calibrator_add_sample_commanded_f(&state, test_index[s], acc + 3 * s, gyr + 3 * s);
+        if (status < 0) {{
+            return status;
+        }}
+    }}
+    status = {plan}_calibrator_solve_f(&state, model, &solution);
+    for (k = 0; k < 42; ++k) {{
+        theta[k] = (&solution.theta[0][0][0])[k];
+        sigma[k] = (&solution.sigma[0][0][0])[k];
+    }}
+    for (k = 0; k < 6; ++k) {{
+        density[k] = (&solution.noise_density[0][0])[k];
+    }}
+    return status;
+}}
 """
 
 #: Model bits of the generated solve (the header's <PLAN>_CALIBRATOR_* macros).
@@ -82,18 +113,24 @@ def build(station_dir: Path, plan: str, build_dir: Path, flags=("-O2",)) -> ctyp
     lib.driver_run.argtypes = [ctypes.c_long, int_p, ctypes.c_void_p, ctypes.c_void_p, double_p, double_p,
                                ctypes.c_uint, ctypes.c_double, ctypes.c_uint, double_p, double_p, double_p]
     lib.driver_run.restype = ctypes.c_int
+    float_p = np.ctypeslib.ndpointer(dtype=np.float32, flags="C_CONTIGUOUS")
+    lib.driver_run_f.argtypes = [ctypes.c_long, int_p, ctypes.c_void_p, ctypes.c_void_p, float_p, float_p,
+                                 ctypes.c_uint, ctypes.c_double, ctypes.c_uint, double_p, double_p, double_p]
+    lib.driver_run_f.restype = ctypes.c_int
     return lib
 
 
-def run(lib, test_index, acc, gyr, tilt=None, index=None, options=0, sample_period=0.0, model=0):
-    """Returns (status, theta (2, 3, 7), sigma (2, 3, 7), density (2, 3))."""
+def run(lib, test_index, acc, gyr, tilt=None, index=None, options=0, sample_period=0.0, model=0, precision="double"):
+    """Returns (status, theta (2, 3, 7), sigma (2, 3, 7), density (2, 3)); precision "float": the float
+    variant, given the samples and angles rounded to float."""
+    dtype, function = (np.float64, lib.driver_run) if precision == "double" else (np.float32, lib.driver_run_f)
     test_index = np.ascontiguousarray(test_index, dtype=np.int32)
-    acc, gyr = np.ascontiguousarray(acc, dtype=np.float64), np.ascontiguousarray(gyr, dtype=np.float64)
+    acc, gyr = np.ascontiguousarray(acc, dtype=dtype), np.ascontiguousarray(gyr, dtype=dtype)
     angles = [None, None]
     if tilt is not None:
-        angles = [np.ascontiguousarray(tilt, dtype=np.float64), np.ascontiguousarray(index, dtype=np.float64)]
+        angles = [np.ascontiguousarray(tilt, dtype=dtype), np.ascontiguousarray(index, dtype=dtype)]
     theta, sigma, density = np.zeros(42), np.zeros(42), np.zeros(6)
-    status = lib.driver_run(test_index.shape[0], test_index,
+    status = function(test_index.shape[0], test_index,
                             None if angles[0] is None else angles[0].ctypes.data,
                             None if angles[1] is None else angles[1].ctypes.data,
                             acc, gyr, options, sample_period, model, theta, sigma, density)

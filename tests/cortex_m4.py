@@ -198,3 +198,113 @@ def reference_f_with_newlib(c_folder: Path, station: str, points, build: Path):
     words = np.array([[int(word, 16) for word in line.split()] for line in out.splitlines()], dtype=np.uint32)
     values = words.view(np.float32).astype(np.float64)
     return values[:, :3], values[:, 3:]
+
+
+COSTS_MAIN = r"""
+#include "{plan}_calibrator.h"
+void fg_mark(void);
+void __attribute__((noinline)) fg_mark(void)
+{{
+    __asm__ volatile("" ::: "memory");
+}}
+static {plan}_calibrator_state_f state_f;
+static {plan}_calibrator_state state;
+int main(void)
+{{
+    const float acc[3] = {{ 0.1F, 0.2F, -9.8F }};
+    const float gyr[3] = {{ 1e-5F, 2e-5F, 3e-5F }};
+    const double acc_d[3] = {{ 0.1, 0.2, -9.8 }};
+    const double gyr_d[3] = {{ 1e-5, 2e-5, 3e-5 }};
+    const float noise = 4.8e-6F; /* 1 arcsec: the encoder angles of a static test scatter */
+    int k;
+    int status = 0;
+    {plan}_calibrator_init_f(&state_f, 0u);
+    {plan}_calibrator_init(&state, 0u);
+    status |= {plan}_calibrator_add_sample_f(&state_f, {static}, {tilt}F, {index}F, acc, gyr); /* reference once */
+    status |= {plan}_calibrator_add_sample_f(&state_f, {rate}, {rate_tilt}F, {rate_index}F, acc, gyr);
+    fg_mark();
+    for (k = 0; k < {n}; ++k) {{
+        status |= {plan}_calibrator_add_sample_f(&state_f, {static}, {tilt}F + noise * (float)(k & 3), {index}F, acc, gyr);
+    }}
+    fg_mark();
+    for (k = 0; k < {n}; ++k) {{
+        status |= {plan}_calibrator_add_sample_f(&state_f, {rate}, {rate_tilt}F + {rate_step}F * (float)k,
+                                                 {rate_index}F + {rate_step_index}F * (float)k, acc, gyr);
+    }}
+    fg_mark();
+    for (k = 0; k < {n_double}; ++k) {{
+        status |= {plan}_calibrator_add_sample(&state, {static}, {tilt} + (double)noise * (double)(k & 3), {index},
+                                               acc_d, gyr_d);
+    }}
+    fg_mark();
+    for (k = 0; k < {n_double}; ++k) {{
+        status |= {plan}_calibrator_add_sample(&state, {rate}, {rate_tilt} + {rate_step} * (double)k,
+                                               {rate_index} + {rate_step_index} * (double)k, acc_d, gyr_d);
+    }}
+    fg_mark();
+    return status;
+}}
+"""
+
+COST_PHASES = ("float static sample", "float rate sample", "double static sample", "double rate sample")
+
+
+def calibrator_costs(station_dir: Path, plan, build: Path, samples: int = 256, samples_double: int = 8) -> dict:
+    """Instructions per sample (a static and a rate test) of the float and the double calibrator on a
+    Cortex-M4F (newlib-nano), counted under qemu-arm in the calibrator and what it calls (the float's
+    block folds included, one per 64 samples; the harness loop not); stack bytes (gcc -fstack-usage) of add_sample_f
+    and solve_f with their callees in the generated code (libm's own frames not included)."""
+    station = station_dir.name
+    folder = station_dir / "calibrator" / plan.name
+    static = next(k for k, t in enumerate(plan.tests) if t.type == "static")
+    rate = next(k for k, t in enumerate(plan.tests) if t.type == "rate")
+    test = plan.tests[rate]
+    step = float(test.rate_rad_s) * plan.dt
+    main = build / "costs_main.c"
+    main.write_text(COSTS_MAIN.format(
+        plan=plan.name, n=samples, n_double=samples_double, static=static, rate=rate, tilt=repr(float(plan.tests[static].tilt)),
+        index=repr(float(plan.tests[static].index)), rate_tilt=repr(float(test.tilt)),
+        rate_index=repr(float(test.index)), rate_step=repr(step if test.axis == "tilt" else 0.0),
+        rate_step_index=repr(step if test.axis == "index" else 0.0)))
+    (build / "startup.c").write_text(STARTUP)
+    elf = build / "costs"
+    sources = [main, build / "startup.c", folder / f"{plan.name}_calibrator.c", station_dir / "c" / f"{station}.c"]
+    run(["arm-none-eabi-gcc", *CORTEX_M4, "-O2", "-std=c99", "-fstack-usage", f"-I{folder}", f"-I{station_dir / 'c'}",
+         "--specs=nano.specs", "--specs=nosys.specs", "-nostartfiles", *map(str, sources), "-o", str(elf), "-lm"],
+        cwd=build)
+    log = build / "costs.log"
+    status, _ = qemu_run(elf, log)
+    assert status == 0, status
+    counts, phase, previous = [0] * (len(COST_PHASES) + 1), -1, None
+    pattern = re.compile(r"^Trace .*\] (\S+)$")
+    with open(log) as handle:
+        for line in handle:
+            match = pattern.match(line.rstrip("\n"))
+            if not match:
+                continue
+            symbol = match.group(1)
+            if symbol == "fg_mark":
+                if previous != "fg_mark":
+                    phase += 1
+            elif 0 <= phase < len(counts) and symbol != "main":  # the calibrator's own, not the harness loop
+                counts[phase] += 1
+            previous = symbol
+    log.unlink()
+    per = {name: counts[k] / (samples if name.startswith("float") else samples_double)
+           for k, name in enumerate(COST_PHASES)}
+    usage = stack_usage(build)
+    prefix = f"{plan.name}_calibrator"
+
+    def frame(name: str) -> int:
+        return usage.get(name, 0)  # 0: inlined into its caller
+
+    reference = max(frame(f"{station}_reference"), frame(f"{station}_rate_axes"))
+    reference_f = max(frame(f"{station}_reference_f"), frame(f"{station}_rate_axes_f"))
+    stack = {
+        "add_sample_f": frame(f"{prefix}_add_sample_f") + max(
+            frame("static_reference") + frame("motion") + reference, frame("references_f") + reference_f),
+        "solve_f": frame(f"{prefix}_solve_f") + frame("solve_sums") + frame("sums_entry"),
+        "add_sample": frame(f"{prefix}_add_sample") + frame("references") + frame("motion") + reference,
+        "solve": frame(f"{prefix}_solve") + frame("solve_sums") + frame("sums_entry"),
+    }
+    return {"instructions": per, "stack": stack}

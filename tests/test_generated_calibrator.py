@@ -101,6 +101,33 @@ def test_python_and_c_calibrators_reproduce_the_estimator(small, recording, comp
             np.testing.assert_allclose(sigma[t], sigma_want, rtol=1e-6)
 
 
+#: The float calibrator's agreement with fixturegen's estimate, in units of the estimate's sigma.
+FLOAT_SIGMA_TOLERANCE = 0.05
+
+
+@pytest.mark.parametrize("recording", ["rates_encoders", "increments_commanded"])
+def test_float_c_calibrator_agrees_with_the_estimator_within_a_twentieth_sigma(small, recording):
+    """The float variant (float samples and angles, compensated float sums, solve in double) against
+    `fixturegen calibrate` on the double recording: every coefficient within 0.05 sigma."""
+    plan, path = small["plan"], small["recordings"][recording]
+    rec = read_recording(path, plan)
+    tests = segments(plan, rec, reference_models(plan, "measured"))
+    test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
+    options = driver.INCREMENTS if rec.from_increments else 0
+    angles = (rec.tilt, rec.index) if rec.tilt is not None else (None, None)
+    for model in MODELS:
+        want = calibrate(tests, model)
+        status, theta, _, density = driver.run(small["library"], test_index, rec.acc, rec.gyr, *angles, options, rec.dt,
+                                               driver.model_bits(model), precision="float")
+        assert status == 0
+        for t, triad in enumerate(TRIADS):
+            solution = want.solutions[triad]
+            for (i, j), sigma in zip(solution.entries, solution.sigma):
+                off = abs(theta[t][i, j] - solution.theta[i, j]) / sigma
+                assert off <= FLOAT_SIGMA_TOLERANCE, f"{triad} {model} theta[{i}, {j}]: {off:.3f} sigma"
+            np.testing.assert_allclose(density[t], solution.noise_density, rtol=1e-3)
+
+
 def test_c_calibrator_at_commanded_angles_matches_python_calibrator(small):
     """The C's own commanded angles (add_sample_commanded) equal the numpy module's."""
     plan, path = small["plan"], small["recordings"]["rates_encoders"]
@@ -373,3 +400,17 @@ def test_shipped_calibrators_are_cppcheck_clean_with_only_documented_advisory_mi
         assert clean.returncode == 0, clean.stderr
         found, text = misra_findings(source, defines=include)
         assert found <= CALIBRATOR_MISRA_ACCEPTED, f"{source.name}: {sorted(found - CALIBRATOR_MISRA_ACCEPTED)}\n{text}"
+
+
+def test_float_calibrator_fits_a_cortex_m4f_budget(small, tmp_path):
+    """Instructions per static sample <= 300 and stack <= 1 KiB for add_sample_f and solve_f, on a Cortex-M4F
+    (counted under qemu-arm); the double calibrator, soft-float there, costs tens of thousands."""
+    import cortex_m4
+
+    if not (cortex_m4.have_toolchain() and cortex_m4.have_qemu()):
+        pytest.skip("needs arm-none-eabi-gcc + libnewlib-arm-none-eabi and qemu-user")
+    costs = cortex_m4.calibrator_costs(small["dir"], small["plan"], tmp_path)
+    instructions, stack = costs["instructions"], costs["stack"]
+    assert instructions["float static sample"] <= 300, instructions
+    assert instructions["float rate sample"] * 10 < instructions["double rate sample"], instructions
+    assert stack["add_sample_f"] <= 1024 and stack["solve_f"] <= 1024, stack

@@ -27,6 +27,7 @@
 #include "paper_special45_calibrator.h"
 
 #include <math.h>
+#include <stddef.h>
 
 const char paper_special45_calibrator_fixturegen_version[6] = PAPER_SPECIAL45_CALIBRATOR_FIXTUREGEN_VERSION;
 const char paper_special45_calibrator_source_sha256[65] = PAPER_SPECIAL45_CALIBRATOR_SOURCE_SHA256;
@@ -408,9 +409,28 @@ static int model_columns(int triad, int axis, unsigned int model, int columns[7]
     return n;
 }
 
-int paper_special45_calibrator_solve(const paper_special45_calibrator_state *state, unsigned int model, paper_special45_calibrator_solution *solution)
+/* Offset of entry (a, b), b <= a, in a packed lower triangle (the solve's 7x7 matrices: less stack). */
+static int triangle(int a, int b)
 {
-    const double weight = state->sample_period; /* per sample: 1 / sample rate, the same for every test */
+    return ((a * (a + 1)) / 2) + b;
+}
+
+/* The sums of one state, double or float (exactly one of the two is not NULL), for solve_sums. */
+typedef struct {
+    const paper_special45_calibrator_state *sums;
+    const paper_special45_calibrator_state_f *sums_f;
+} sums_view;
+
+static double sums_entry(const sums_view *view, int test, int triad, int i, int j);
+
+static unsigned long sums_count(const sums_view *view, int test)
+{
+    return (view->sums != NULL) ? view->sums->count[test] : view->sums_f->count[test];
+}
+
+/* The weighted least squares of both triads from per-test Gram sums (double, whatever the sums were). */
+static int solve_sums(const sums_view *view, double weight, unsigned int model, paper_special45_calibrator_solution *solution)
+{
     double total = 0.0;
     int t;
     int triad;
@@ -433,11 +453,11 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
         }
     }
     for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
-        if (state->count[t] == 1u) {
+        if (sums_count(view, t) == 1u) {
             solution->failed_test = t;
             return PAPER_SPECIAL45_CALIBRATOR_ERROR_TOO_FEW_SAMPLES;
         }
-        total += (double)state->count[t];
+        total += (double)sums_count(view, t);
     }
     if (total == 0.0) {
         return PAPER_SPECIAL45_CALIBRATOR_ERROR_TOO_FEW_SAMPLES;
@@ -445,11 +465,10 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
     for (triad = 0; triad < 2; ++triad) {
         for (axis = 0; axis < 3; ++axis) {
             int c[7];
-            double A[7][7];
+            double A[28]; /* packed lower triangle; later L^-1 */
             double r[7];
             double s[7];
-            double L[7][7];
-            double Linv[7][7];
+            double L[28]; /* packed lower triangle */
             double y[7];
             double x[7];
             double rss = 0.0;
@@ -460,24 +479,23 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
             solution->n_parameters[triad] += p;
             for (a = 0; a < p; ++a) {
                 r[a] = 0.0;
-                for (b = 0; b < p; ++b) {
-                    A[a][b] = 0.0;
+                for (b = 0; b <= a; ++b) {
+                    A[triangle(a, b)] = 0.0;
                 }
             }
             for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) { /* A = sum_t w S_zz[c, c], r = sum_t w S_ze[c, axis] */
-                const double *gram = state->gram[t][triad];
-                if (state->count[t] == 0u) {
+                if (sums_count(view, t) == 0u) {
                     continue;
                 }
                 for (a = 0; a < p; ++a) {
-                    r[a] += weight * gram[packed(c[a], e)];
-                    for (b = a; b < p; ++b) {
-                        A[a][b] += weight * gram[packed(c[a], c[b])];
+                    r[a] += weight * sums_entry(view, t, triad, c[a], e);
+                    for (b = 0; b <= a; ++b) {
+                        A[triangle(a, b)] += weight * sums_entry(view, t, triad, c[b], c[a]);
                     }
                 }
             }
             for (a = 0; a < p; ++a) {
-                s[a] = sqrt(A[a][a]);
+                s[a] = sqrt(A[triangle(a, a)]);
                 if (!(s[a] > 0.0)) {
                     solution->failed_triad = triad;
                     solution->failed_axis = axis;
@@ -487,9 +505,9 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
             /* Cholesky of the Jacobi-scaled matrix (unit diagonal): A / (s s^T) = L L^T. */
             for (a = 0; a < p; ++a) {
                 for (b = 0; b <= a; ++b) {
-                    double sum = A[b][a] / (s[a] * s[b]);
+                    double sum = A[triangle(a, b)] / (s[a] * s[b]);
                     for (k = 0; k < b; ++k) {
-                        sum -= L[a][k] * L[b][k];
+                        sum -= L[triangle(a, k)] * L[triangle(b, k)];
                     }
                     if (a == b) {
                         if (!(sum > 1e-12)) {
@@ -497,9 +515,9 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
                             solution->failed_axis = axis;
                             return PAPER_SPECIAL45_CALIBRATOR_ERROR_NOT_OBSERVABLE;
                         }
-                        L[a][a] = sqrt(sum);
+                        L[triangle(a, a)] = sqrt(sum);
                     } else {
-                        L[a][b] = sum / L[b][b];
+                        L[triangle(a, b)] = sum / L[triangle(b, b)];
                     }
                 }
             }
@@ -507,16 +525,16 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
             for (a = 0; a < p; ++a) {
                 double sum = r[a] / s[a];
                 for (k = 0; k < a; ++k) {
-                    sum -= L[a][k] * y[k];
+                    sum -= L[triangle(a, k)] * y[k];
                 }
-                y[a] = sum / L[a][a];
+                y[a] = sum / L[triangle(a, a)];
             }
             for (a = p - 1; a >= 0; --a) {
                 double sum = y[a];
                 for (k = a + 1; k < p; ++k) {
-                    sum -= L[k][a] * x[k];
+                    sum -= L[triangle(k, a)] * x[k];
                 }
-                x[a] = sum / L[a][a];
+                x[a] = sum / L[triangle(a, a)];
             }
             for (a = 0; a < p; ++a) {
                 x[a] /= s[a];
@@ -524,18 +542,17 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
             }
             /* Residual sum of squares from the sums: S_ee - 2 x.S_ze + x^T S_zz x, per test. */
             for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
-                const double *gram = state->gram[t][triad];
                 double sum;
-                if (state->count[t] == 0u) {
+                if (sums_count(view, t) == 0u) {
                     continue;
                 }
-                sum = gram[packed(e, e)];
+                sum = sums_entry(view, t, triad, e, e);
                 for (a = 0; a < p; ++a) {
                     double row = 0.0;
                     for (b = 0; b < p; ++b) {
-                        row += ((a <= b) ? gram[packed(c[a], c[b])] : gram[packed(c[b], c[a])]) * x[b];
+                        row += ((a <= b) ? sums_entry(view, t, triad, c[a], c[b]) : sums_entry(view, t, triad, c[b], c[a])) * x[b];
                     }
-                    sum += x[a] * (row - (2.0 * gram[packed(c[a], e)]));
+                    sum += x[a] * (row - (2.0 * sums_entry(view, t, triad, c[a], e)));
                 }
                 rss += weight * sum;
             }
@@ -547,24 +564,20 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
             }
             density = sqrt(((rss > 0.0) ? rss : 0.0) / dof);
             solution->noise_density[triad][axis] = density;
-            /* sigma: diag of the inverse, (L^-1)^T L^-1, from L^-1 by forward substitution. */
+            /* sigma: diag of the inverse, (L^-1)^T L^-1, from L^-1 (in A's place) by forward substitution. */
             for (b = 0; b < p; ++b) {
-                for (a = 0; a < p; ++a) {
+                for (a = b; a < p; ++a) {
                     double sum = (a == b) ? 1.0 : 0.0;
-                    if (a < b) {
-                        Linv[a][b] = 0.0;
-                        continue;
-                    }
                     for (k = b; k < a; ++k) {
-                        sum -= L[a][k] * Linv[k][b];
+                        sum -= L[triangle(a, k)] * A[triangle(k, b)];
                     }
-                    Linv[a][b] = sum / L[a][a];
+                    A[triangle(a, b)] = sum / L[triangle(a, a)];
                 }
             }
             for (b = 0; b < p; ++b) {
                 double diagonal = 0.0;
                 for (a = b; a < p; ++a) {
-                    diagonal += Linv[a][b] * Linv[a][b];
+                    diagonal += A[triangle(a, b)] * A[triangle(a, b)];
                 }
                 solution->sigma[triad][axis][c[b]] = sqrt(diagonal) / s[b] * density;
             }
@@ -574,16 +587,15 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
                 double chi2 = 0.0;
                 int tests = 0;
                 for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
-                    const double *gram = state->gram[t][triad];
                     double mean;
                     double n;
-                    if (state->count[t] == 0u) {
+                    if (sums_count(view, t) == 0u) {
                         continue;
                     }
-                    n = (double)state->count[t];
-                    mean = gram[packed(0, e)];
+                    n = (double)sums_count(view, t);
+                    mean = sums_entry(view, t, triad, 0, e);
                     for (a = 0; a < p; ++a) {
-                        mean -= x[a] * gram[packed(0, c[a])];
+                        mean -= x[a] * sums_entry(view, t, triad, 0, c[a]);
                     }
                     mean = mean / n / (density / sqrt(n * weight));
                     chi2 += mean * mean;
@@ -605,4 +617,495 @@ int paper_special45_calibrator_solve(const paper_special45_calibrator_state *sta
         }
     }
     return PAPER_SPECIAL45_CALIBRATOR_OK;
+}
+
+int paper_special45_calibrator_solve(const paper_special45_calibrator_state *state, unsigned int model, paper_special45_calibrator_solution *solution)
+{
+    sums_view view;
+    view.sums = state;
+    view.sums_f = NULL;
+    /* per sample: 1 / sample rate, the same for every test */
+    return solve_sums(&view, state->sample_period, model, solution);
+}
+/* --- Float variant, for single-precision FPUs -------------------------------------------------- */
+
+static const float azimuth_rad_f = 0.2181661564992912F;
+static const float latitude_rad_f = 0.6230825429619756F;
+static const float gravity_m_s2_f = 9.79573F;
+static const float test_rate_f[PAPER_SPECIAL45_CALIBRATOR_N_TESTS] = {
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.17453292519943295F,
+    -0.17453292519943295F,
+    0.17453292519943295F,
+    -0.17453292519943295F,
+    0.17453292519943295F,
+    -0.17453292519943295F,
+    0.17453292519943295F,
+    -0.17453292519943295F
+};
+static const float start_tilt_f[PAPER_SPECIAL45_CALIBRATOR_N_TESTS] = {
+    0.0F,
+    0.3141592653589793F,
+    0.6283185307179586F,
+    0.9424777960769379F,
+    1.2566370614359172F,
+    1.5707963267948966F,
+    0.0F,
+    0.3141592653589793F,
+    0.6283185307179586F,
+    0.9424777960769379F,
+    1.2566370614359172F,
+    1.5707963267948966F,
+    0.0F,
+    0.7853981633974483F,
+    1.5707963267948966F,
+    0.0F,
+    0.7853981633974483F,
+    1.5707963267948966F,
+    0.0F,
+    1.5707963267948966F,
+    0.0F,
+    1.5707963267948966F,
+    0.0F,
+    0.0F,
+    1.5707963267948966F,
+    1.5707963267948966F
+};
+static const float start_index_f[PAPER_SPECIAL45_CALIBRATOR_N_TESTS] = {
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F,
+    3.141592653589793F,
+    3.141592653589793F,
+    3.141592653589793F,
+    3.141592653589793F,
+    3.141592653589793F,
+    3.141592653589793F,
+    1.5707963267948966F,
+    1.5707963267948966F,
+    1.5707963267948966F,
+    4.71238898038469F,
+    4.71238898038469F,
+    4.71238898038469F,
+    0.0F,
+    0.0F,
+    1.5707963267948966F,
+    1.5707963267948966F,
+    0.0F,
+    0.0F,
+    0.0F,
+    0.0F
+};
+static const float gl_back_f[3] = { 0.8872983346207417F, 0.5F, 0.1127016653792583F };
+static const float gl_weight_f[3] = { 0.2777777777777778F, 0.4444444444444444F, 0.2777777777777778F };
+
+/* A float sum as double: the compensated total (sum - carry) plus the block not yet folded in. */
+static double float_sum(const paper_special45_calibrator_state_f *state, int test, int triad, int k)
+{
+    double value = (double)state->sum[test][triad][k] - (double)state->carry[test][triad][k];
+    if (test == state->block_test) {
+        value += (double)state->block[triad][k];
+    }
+    return value;
+}
+
+/* Entry (i, j), i <= j, of the Gram matrix of [z, e] of one test and triad. A static test's float sums
+ * hold only the rows of 1 and e (its z is constant: the reference of the test), the rest is rebuilt
+ * from that reference here; a Kahan sum is worth sum - carry. */
+static double sums_entry(const sums_view *view, int test, int triad, int i, int j)
+{
+    const paper_special45_calibrator_state_f *state = view->sums_f;
+    const int k = packed(i, j);
+    double value;
+    if (view->sums != NULL) {
+        value = view->sums->gram[test][triad][k];
+    } else if ((test_axes[test] != 0) || ((j >= 7) && ((i == 0) || (i >= 7)))) {
+        value = float_sum(state, test, triad, k);
+    } else {
+        const double *f = state->reference[test];
+        double z_i;
+        double z_j;
+        /* z = [1, f, f*f] (accelerometer) or [1, w, f] (gyroscope), w = reference[3..5] */
+        if (i == 0) {
+            z_i = 1.0;
+        } else if (i < 4) {
+            z_i = f[(3 * triad) + (i - 1)];
+        } else if (triad == 0) {
+            z_i = f[i - 4] * f[i - 4];
+        } else {
+            z_i = f[i - 4];
+        }
+        if (j >= 7) { /* z_i * sum of e_j */
+            z_j = float_sum(state, test, triad, packed(0, j));
+        } else if (j < 4) {
+            z_j = f[(3 * triad) + (j - 1)] * (double)state->count[test];
+        } else if (triad == 0) {
+            z_j = (f[j - 4] * f[j - 4]) * (double)state->count[test];
+        } else {
+            z_j = f[j - 4] * (double)state->count[test];
+        }
+        value = (j == 0) ? (double)state->count[test] : (z_i * z_j);
+    }
+    return value;
+}
+
+void paper_special45_calibrator_init_f(paper_special45_calibrator_state_f *state, unsigned int options)
+{
+    int t;
+    int k;
+    for (t = 0; t < PAPER_SPECIAL45_CALIBRATOR_N_TESTS; ++t) {
+        for (k = 0; k < PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE; ++k) {
+            state->sum[t][0][k] = 0.0F;
+            state->sum[t][1][k] = 0.0F;
+            state->carry[t][0][k] = 0.0F;
+            state->carry[t][1][k] = 0.0F;
+        }
+        for (k = 0; k < 6; ++k) {
+            state->reference[t][k] = 0.0;
+            state->reference_hi[t][k] = 0.0F;
+            state->reference_lo[t][k] = 0.0F;
+            state->reference_slope[t][0][k] = 0.0F;
+            state->reference_slope[t][1][k] = 0.0F;
+        }
+        state->reference_tilt[t] = 0.0F;
+        state->reference_index[t] = 0.0F;
+        state->position[t] = 0u;
+        state->count[t] = 0u;
+    }
+    for (k = 0; k < PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE; ++k) {
+        state->block[0][k] = 0.0F;
+        state->block[1][k] = 0.0F;
+    }
+    state->block_test = -1;
+    state->block_count = 0u;
+    for (k = 0; k < 2; ++k) {
+        state->deviations[k] = ((options & PAPER_SPECIAL45_CALIBRATOR_NO_COMPENSATION) != 0u) ? 0.0 : measured_deviations[k];
+        state->deviations_f[k] = (float)state->deviations[k];
+    }
+    state->sample_period = sample_period_s;
+    state->sample_period_f = (float)sample_period_s;
+    if ((options & PAPER_SPECIAL45_CALIBRATOR_INCREMENTS) != 0u) {
+        state->increments = 1;
+    } else {
+        state->increments = 0;
+    }
+}
+
+void paper_special45_calibrator_set_deviations_f(paper_special45_calibrator_state_f *state, const double deviations[2])
+{
+    int k;
+    for (k = 0; k < 2; ++k) {
+        state->deviations[k] = deviations[k];
+        state->deviations_f[k] = (float)deviations[k];
+    }
+}
+
+void paper_special45_calibrator_set_sample_period_f(paper_special45_calibrator_state_f *state, double sample_period)
+{
+    state->sample_period = sample_period;
+    state->sample_period_f = (float)sample_period;
+}
+
+/* sum += value, compensated: carry keeps what the float sum lost (Kahan), so a test's 10^6 samples
+ * sum to about float precision of the total instead of losing digits with every addition. */
+static void kahan_add(float *sum, float *carry, float value)
+{
+    const float y = value - *carry;
+    const float total = *sum + y;
+    *carry = (total - *sum) - y;
+    *sum = total;
+}
+
+/* Samples are summed plainly into a block of at most PAPER_SPECIAL45_CALIBRATOR_BLOCK_SAMPLES (a few ulp of error),
+ * each block into the compensated per-test sums: per sample one add per entry instead of four. */
+static void fold_block(paper_special45_calibrator_state_f *state)
+{
+    if (state->block_test >= 0) {
+        int triad;
+        for (triad = 0; triad < 2; ++triad) {
+            int k;
+            float *sum = state->sum[state->block_test][triad];
+            float *carry = state->carry[state->block_test][triad];
+            for (k = 0; k < PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE; ++k) {
+                if (state->block[triad][k] != 0.0F) {
+                    kahan_add(&sum[k], &carry[k], state->block[triad][k]);
+                    state->block[triad][k] = 0.0F;
+                }
+            }
+        }
+    }
+    state->block_count = 0u;
+}
+
+/* The float reference of a rate test at one sample, as references() in double. */
+static void references_f(const paper_special45_calibrator_state_f *state, int test, float tilt, float index, float f[3], float w[3])
+{
+    const float tilt_rate = (test_axes[test] == 1) ? test_rate_f[test] : 0.0F;
+    const float index_rate = (test_axes[test] == 2) ? test_rate_f[test] : 0.0F;
+    float u_tilt[3];
+    float u_index[3];
+    float f_node[3];
+    float w_node[3];
+    int j;
+    int k;
+    int nodes = 1;
+    if (state->increments != 0) {
+        nodes = 3; /* interval means: 3-point Gauss-Legendre */
+    }
+    for (k = 0; k < 3; ++k) {
+        f[k] = 0.0F;
+        w[k] = 0.0F;
+    }
+    for (j = 0; j < nodes; ++j) {
+        const float back = (nodes == 3) ? (gl_back_f[j] * state->sample_period_f) : 0.0F;
+        const float weight = (nodes == 3) ? gl_weight_f[j] : 1.0F;
+        const float node_tilt = tilt - (tilt_rate * back);
+        const float node_index = index - (index_rate * back);
+        special45_reference_f(node_tilt, node_index, azimuth_rad_f, latitude_rad_f, gravity_m_s2_f,
+                                      state->deviations_f, f_node, w_node);
+        special45_rate_axes_f(node_tilt, node_index, state->deviations_f, u_tilt, u_index);
+        for (k = 0; k < 3; ++k) {
+            f[k] += f_node[k] * weight;
+            w[k] += ((w_node[k] + (tilt_rate * u_tilt[k])) + (index_rate * u_index[k])) * weight;
+        }
+    }
+}
+
+/* The block's Gram matrix of v = [1, z, e] += v v^T, written out (v[0] is 1). */
+static void accumulate_f(float block[PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE], const float v[10])
+{
+    block[0] += 1.0F;
+    block[1] += v[1];
+    block[2] += v[2];
+    block[3] += v[3];
+    block[4] += v[4];
+    block[5] += v[5];
+    block[6] += v[6];
+    block[7] += v[7];
+    block[8] += v[8];
+    block[9] += v[9];
+    block[10] += v[1] * v[1];
+    block[11] += v[1] * v[2];
+    block[12] += v[1] * v[3];
+    block[13] += v[1] * v[4];
+    block[14] += v[1] * v[5];
+    block[15] += v[1] * v[6];
+    block[16] += v[1] * v[7];
+    block[17] += v[1] * v[8];
+    block[18] += v[1] * v[9];
+    block[19] += v[2] * v[2];
+    block[20] += v[2] * v[3];
+    block[21] += v[2] * v[4];
+    block[22] += v[2] * v[5];
+    block[23] += v[2] * v[6];
+    block[24] += v[2] * v[7];
+    block[25] += v[2] * v[8];
+    block[26] += v[2] * v[9];
+    block[27] += v[3] * v[3];
+    block[28] += v[3] * v[4];
+    block[29] += v[3] * v[5];
+    block[30] += v[3] * v[6];
+    block[31] += v[3] * v[7];
+    block[32] += v[3] * v[8];
+    block[33] += v[3] * v[9];
+    block[34] += v[4] * v[4];
+    block[35] += v[4] * v[5];
+    block[36] += v[4] * v[6];
+    block[37] += v[4] * v[7];
+    block[38] += v[4] * v[8];
+    block[39] += v[4] * v[9];
+    block[40] += v[5] * v[5];
+    block[41] += v[5] * v[6];
+    block[42] += v[5] * v[7];
+    block[43] += v[5] * v[8];
+    block[44] += v[5] * v[9];
+    block[45] += v[6] * v[6];
+    block[46] += v[6] * v[7];
+    block[47] += v[6] * v[8];
+    block[48] += v[6] * v[9];
+    block[49] += v[7] * v[7];
+    block[50] += v[7] * v[8];
+    block[51] += v[7] * v[9];
+    block[52] += v[8] * v[8];
+    block[53] += v[8] * v[9];
+    block[54] += v[9] * v[9];
+}
+
+/* A static test's reference, once, in double, at its first sample's angles (tilt0, index0), with its
+ * derivatives by the angles (central differences): the samples' encoder angles scatter by arcseconds
+ * around the first one, and e takes the reference at each sample's angles to first order. */
+static void static_reference(paper_special45_calibrator_state_f *state, int test, float tilt, float index)
+{
+    const double step = 1e-5; /* rad: truncation (step^2) and rounding (1e-16 / step) both below 1e-10 */
+    double f[3];
+    double w[3];
+    double f_plus[3];
+    double w_plus[3];
+    double f_minus[3];
+    double w_minus[3];
+    int k;
+    motion(state->deviations, (double)tilt, (double)index, 0.0, 0.0, f, w);
+    for (k = 0; k < 3; ++k) {
+        state->reference[test][k] = f[k];
+        state->reference[test][3 + k] = w[k];
+    }
+    for (k = 0; k < 6; ++k) {
+        state->reference_hi[test][k] = (float)state->reference[test][k];
+        state->reference_lo[test][k] = (float)(state->reference[test][k] - (double)state->reference_hi[test][k]);
+    }
+    motion(state->deviations, (double)tilt + step, (double)index, 0.0, 0.0, f_plus, w_plus);
+    motion(state->deviations, (double)tilt - step, (double)index, 0.0, 0.0, f_minus, w_minus);
+    for (k = 0; k < 3; ++k) {
+        state->reference_slope[test][0][k] = (float)((f_plus[k] - f_minus[k]) / (2.0 * step));
+        state->reference_slope[test][0][3 + k] = (float)((w_plus[k] - w_minus[k]) / (2.0 * step));
+    }
+    motion(state->deviations, (double)tilt, (double)index + step, 0.0, 0.0, f_plus, w_plus);
+    motion(state->deviations, (double)tilt, (double)index - step, 0.0, 0.0, f_minus, w_minus);
+    for (k = 0; k < 3; ++k) {
+        state->reference_slope[test][1][k] = (float)((f_plus[k] - f_minus[k]) / (2.0 * step));
+        state->reference_slope[test][1][3 + k] = (float)((w_plus[k] - w_minus[k]) / (2.0 * step));
+    }
+    state->reference_tilt[test] = tilt;
+    state->reference_index[test] = index;
+}
+
+/* A static test's sample: only the rows of 1 and e change (z is the test's constant reference). The
+ * reference is split into float hi + lo, so e = (measured - hi) - lo keeps the digits that a float
+ * reference would lose (measured - hi is exact where they are close); minus its change from the first
+ * sample's angles (slope times the angle differences, which float subtracts exactly). */
+static void accumulate_static(paper_special45_calibrator_state_f *state, int test, float tilt, float index, const float acc[3],
+                              const float gyr[3])
+{
+    const float *hi = state->reference_hi[test];
+    const float *lo = state->reference_lo[test];
+    const float *by_tilt = state->reference_slope[test][0];
+    const float *by_index = state->reference_slope[test][1];
+    const float d_tilt = tilt - state->reference_tilt[test];
+    const float d_index = index - state->reference_index[test];
+    float e[3];
+    int triad;
+    for (triad = 0; triad < 2; ++triad) {
+        const float *measured = (triad == 0) ? acc : gyr;
+        const int o = 3 * triad;
+        float *block = state->block[triad];
+        e[0] = ((measured[0] - hi[o]) - lo[o]) - ((by_tilt[o] * d_tilt) + (by_index[o] * d_index));
+        e[1] = ((measured[1] - hi[o + 1]) - lo[o + 1]) - ((by_tilt[o + 1] * d_tilt) + (by_index[o + 1] * d_index));
+        e[2] = ((measured[2] - hi[o + 2]) - lo[o + 2]) - ((by_tilt[o + 2] * d_tilt) + (by_index[o + 2] * d_index));
+        block[7] += e[0];
+        block[8] += e[1];
+        block[9] += e[2];
+        block[49] += e[0] * e[0];
+        block[50] += e[0] * e[1];
+        block[51] += e[0] * e[2];
+        block[52] += e[1] * e[1];
+        block[53] += e[1] * e[2];
+        block[54] += e[2] * e[2];
+    }
+}
+
+int paper_special45_calibrator_add_sample_f(paper_special45_calibrator_state_f *state, int test_index, float tilt, float index,
+                                             const float acc[3], const float gyr[3])
+{
+    unsigned long position;
+    int k;
+    if ((test_index < 0) || (test_index >= PAPER_SPECIAL45_CALIBRATOR_N_TESTS)) {
+        return PAPER_SPECIAL45_CALIBRATOR_ERROR_TEST_INDEX;
+    }
+    position = state->position[test_index];
+    state->position[test_index] = position + 1u;
+    if ((test_limit[test_index] != 0u) && (position >= test_limit[test_index])) {
+        return PAPER_SPECIAL45_CALIBRATOR_SKIPPED_AFTER_TURNS;
+    }
+    if (!isfinite(tilt) || !isfinite(index)) {
+        return PAPER_SPECIAL45_CALIBRATOR_SKIPPED_NOT_FINITE;
+    }
+    for (k = 0; k < 3; ++k) {
+        if (!isfinite(acc[k]) || !isfinite(gyr[k])) {
+            return PAPER_SPECIAL45_CALIBRATOR_SKIPPED_NOT_FINITE;
+        }
+    }
+    if ((state->block_test != test_index) || (state->block_count == PAPER_SPECIAL45_CALIBRATOR_BLOCK_SAMPLES)) {
+        fold_block(state);
+        state->block_test = test_index;
+    }
+    state->block_count += 1u;
+    if (test_axes[test_index] == 0) {
+        if (state->count[test_index] == 0u) {
+            static_reference(state, test_index, tilt, index);
+        }
+        accumulate_static(state, test_index, tilt, index, acc, gyr);
+    } else {
+        float f[3];
+        float w[3];
+        float va[10];
+        float vg[10];
+        references_f(state, test_index, tilt, index, f, w);
+        va[0] = 1.0F;
+        vg[0] = 1.0F;
+        for (k = 0; k < 3; ++k) {
+            va[1 + k] = f[k];
+            va[4 + k] = f[k] * f[k];
+            va[7 + k] = acc[k] - f[k];
+            vg[1 + k] = w[k];
+            vg[4 + k] = f[k];
+            vg[7 + k] = gyr[k] - w[k];
+        }
+        accumulate_f(state->block[0], va);
+        accumulate_f(state->block[1], vg);
+    }
+    state->count[test_index] += 1u;
+    return PAPER_SPECIAL45_CALIBRATOR_OK;
+}
+
+int paper_special45_calibrator_add_sample_commanded_f(paper_special45_calibrator_state_f *state, int test_index, const float acc[3],
+                                                       const float gyr[3])
+{
+    float tilt;
+    float index;
+    unsigned long steps;
+    if ((test_index < 0) || (test_index >= PAPER_SPECIAL45_CALIBRATOR_N_TESTS)) {
+        return PAPER_SPECIAL45_CALIBRATOR_ERROR_TEST_INDEX;
+    }
+    steps = state->position[test_index];
+    if (state->increments != 0) {
+        steps += 1u; /* an increment's stamp is the end of its interval */
+    }
+    tilt = start_tilt_f[test_index];
+    index = start_index_f[test_index];
+    if (test_axes[test_index] == 1) {
+        tilt += test_rate_f[test_index] * ((float)steps * state->sample_period_f);
+    } else if (test_axes[test_index] == 2) {
+        index += test_rate_f[test_index] * ((float)steps * state->sample_period_f);
+    } else {
+        /* static: the start angles */
+    }
+    return paper_special45_calibrator_add_sample_f(state, test_index, tilt, index, acc, gyr);
+}
+
+int paper_special45_calibrator_solve_f(const paper_special45_calibrator_state_f *state, unsigned int model, paper_special45_calibrator_solution *solution)
+{
+    sums_view view;
+    view.sums = NULL;
+    view.sums_f = state;
+    return solve_sums(&view, state->sample_period, model, solution);
 }

@@ -59,6 +59,7 @@ extern const char paper_special45_calibrator_plan_sha256[65];
 #define PAPER_SPECIAL45_CALIBRATOR_N_REGRESSORS 7 /* columns of z */
 #define PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE 55 /* packed upper triangle of the 10x10 Gram matrix of [z, e] */
 #define PAPER_SPECIAL45_CALIBRATOR_MAX_PARAMETERS 21 /* per triad: bias 3, K 9, K2 3 or G 9 -- at most 21 */
+#define PAPER_SPECIAL45_CALIBRATOR_BLOCK_SAMPLES 64u /* float variant: samples summed plainly before a compensated add */
 
 /* Options of paper_special45_calibrator_init (bits). */
 #define PAPER_SPECIAL45_CALIBRATOR_NO_COMPENSATION 1u /* references with zero deviations instead of the measured ones */
@@ -187,6 +188,45 @@ int paper_special45_calibrator_add_sample_commanded(paper_special45_calibrator_s
  * Returns PAPER_SPECIAL45_CALIBRATOR_OK or PAPER_SPECIAL45_CALIBRATOR_ERROR_*.
  */
 int paper_special45_calibrator_solve(const paper_special45_calibrator_state *state, unsigned int model, paper_special45_calibrator_solution *solution);
+
+/* --- Float variant, for single-precision FPUs (Cortex-M4F): the same estimate, float per sample ---
+ * Per sample everything is float: a static test's reference is evaluated once (in double, at its first
+ * sample's angles, with its slopes by the angles for the samples' encoder scatter) and only the sums
+ * of e and e e^T are kept; a rate test's reference is the station's
+ * float functions at each sample and the whole Gram matrix is summed. Samples are summed plainly in
+ * blocks of PAPER_SPECIAL45_CALIBRATOR_BLOCK_SAMPLES, the blocks compensated (Kahan: a float sum and its carry). paper_special45_calibrator_solve_f turns the sums into double and solves in double, once.
+ * Measured agreement with the double calibrator and costs on a Cortex-M4F: docs/codegen.md. */
+typedef struct {
+    float sum[PAPER_SPECIAL45_CALIBRATOR_N_TESTS][2][PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE]; /* Kahan sums, packed as gram above */
+    float carry[PAPER_SPECIAL45_CALIBRATOR_N_TESTS][2][PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE]; /* their compensations: value = sum - carry */
+    unsigned long position[PAPER_SPECIAL45_CALIBRATOR_N_TESTS]; /* samples offered per test, used or not */
+    unsigned long count[PAPER_SPECIAL45_CALIBRATOR_N_TESTS]; /* samples accumulated per test */
+    double reference[PAPER_SPECIAL45_CALIBRATOR_N_TESTS][6]; /* static tests: f, w at the first sample */
+    float reference_hi[PAPER_SPECIAL45_CALIBRATOR_N_TESTS][6]; /* the same as float hi + lo */
+    float reference_lo[PAPER_SPECIAL45_CALIBRATOR_N_TESTS][6];
+    float reference_slope[PAPER_SPECIAL45_CALIBRATOR_N_TESTS][2][6]; /* d reference / d tilt, d index there */
+    float reference_tilt[PAPER_SPECIAL45_CALIBRATOR_N_TESTS]; /* rad: the first sample's angles */
+    float reference_index[PAPER_SPECIAL45_CALIBRATOR_N_TESTS];
+    float block[2][PAPER_SPECIAL45_CALIBRATOR_GRAM_SIZE]; /* plain sums of the current block of samples */
+    int block_test; /* its test, or -1 */
+    unsigned int block_count; /* its samples, at most PAPER_SPECIAL45_CALIBRATOR_BLOCK_SAMPLES */
+    double deviations[2]; /* rad, alpha2, alpha3 */
+    float deviations_f[2];
+    double sample_period; /* s */
+    float sample_period_f;
+    int increments;
+} paper_special45_calibrator_state_f;
+
+/* As paper_special45_calibrator_init, _set_deviations, _set_sample_period, _add_sample, _add_sample_commanded and _solve,
+ * on the float state (float samples and angles). */
+void paper_special45_calibrator_init_f(paper_special45_calibrator_state_f *state, unsigned int options);
+void paper_special45_calibrator_set_deviations_f(paper_special45_calibrator_state_f *state, const double deviations[2]);
+void paper_special45_calibrator_set_sample_period_f(paper_special45_calibrator_state_f *state, double sample_period);
+int paper_special45_calibrator_add_sample_f(paper_special45_calibrator_state_f *state, int test_index, float tilt, float index,
+                                             const float acc[3], const float gyr[3]);
+int paper_special45_calibrator_add_sample_commanded_f(paper_special45_calibrator_state_f *state, int test_index, const float acc[3],
+                                                       const float gyr[3]);
+int paper_special45_calibrator_solve_f(const paper_special45_calibrator_state_f *state, unsigned int model, paper_special45_calibrator_solution *solution);
 
 #ifdef __cplusplus
 }
