@@ -16,64 +16,32 @@ import numpy as np
 STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion", "-Wshadow",
                 "-Wdouble-promotion", "-Wfloat-conversion"]
 
-DRIVER = r"""
-#include "{plan}_calibrator.h"
-#include <stddef.h>
-
+#: One driver function per precision: `{suffix}` "" for the double calibrator, "_f" for the float variant
+#: (float samples and angles, float sums, the solve in double), `{real}` the sample type.
+DRIVER_FUNCTION = r"""
 /* One call over n samples: test_index (n), tilt/index (n, or NULL for commanded angles), acc/gyr (n x 3).
    Returns solve's status, or add_sample's first error; theta/sigma/density copied out. */
-int driver_run(long n, const int *test_index, const double *tilt, const double *index, const double *acc,
-               const double *gyr, unsigned int options, double sample_period, unsigned int model,
+int driver_run{suffix}(long n, const int *test_index, const {real} *tilt, const {real} *index, const {real} *acc,
+               const {real} *gyr, unsigned int options, double sample_period, unsigned int model,
                double theta[42], double sigma[42], double density[6])
 {{
-    {plan}_calibrator_state state;
+    static {plan}_calibrator_state{suffix} state; /* static: the float state of a long plan is large for a stack */
     {plan}_calibrator_solution solution;
     long s;
     int status, k;
-    {plan}_calibrator_init(&state, options);
+    {plan}_calibrator_init{suffix}(&state, options);
     if (sample_period > 0.0) {{
-        {plan}_calibrator_set_sample_period(&state, sample_period);
+        {plan}_calibrator_set_sample_period{suffix}(&state, sample_period);
     }}
     for (s = 0; s < n; ++s) {{
         status = (tilt != NULL)
-            ? {plan}_calibrator_add_sample(&state, test_index[s], tilt[s], index[s], acc + 3 * s, gyr + 3 * s)
-            : {plan}_calibrator_add_sample_commanded(&state, test_index[s], acc + 3 * s, gyr + 3 * s);
+            ? {plan}_calibrator_add_sample{suffix}(&state, test_index[s], tilt[s], index[s], acc + 3 * s, gyr + 3 * s)
+            : {plan}_calibrator_add_sample_commanded{suffix}(&state, test_index[s], acc + 3 * s, gyr + 3 * s);
         if (status < 0) {{
             return status;
         }}
     }}
-    status = {plan}_calibrator_solve(&state, model, &solution);
-    for (k = 0; k < 42; ++k) {{
-        theta[k] = (&solution.theta[0][0][0])[k];
-        sigma[k] = (&solution.sigma[0][0][0])[k];
-    }}
-    for (k = 0; k < 6; ++k) {{
-        density[k] = (&solution.noise_density[0][0])[k];
-    }}
-    return status;
-}}
-/* The same with the float variant: float samples and angles, float sums, the solve in double. */
-int driver_run_f(long n, const int *test_index, const float *tilt, const float *index, const float *acc,
-                 const float *gyr, unsigned int options, double sample_period, unsigned int model,
-                 double theta[42], double sigma[42], double density[6])
-{{
-    static {plan}_calibrator_state_f state; /* static: large for a stack */
-    {plan}_calibrator_solution solution;
-    long s;
-    int status, k;
-    {plan}_calibrator_init_f(&state, options);
-    if (sample_period > 0.0) {{
-        {plan}_calibrator_set_sample_period_f(&state, sample_period);
-    }}
-    for (s = 0; s < n; ++s) {{
-        status = (tilt != NULL)
-            ? {plan}_calibrator_add_sample_f(&state, test_index[s], tilt[s], index[s], acc + 3 * s, gyr + 3 * s)
-            : {plan}_calibrator_add_sample_commanded_f(&state, test_index[s], acc + 3 * s, gyr + 3 * s);
-        if (status < 0) {{
-            return status;
-        }}
-    }}
-    status = {plan}_calibrator_solve_f(&state, model, &solution);
+    status = {plan}_calibrator_solve{suffix}(&state, model, &solution);
     for (k = 0; k < 42; ++k) {{
         theta[k] = (&solution.theta[0][0][0])[k];
         sigma[k] = (&solution.sigma[0][0][0])[k];
@@ -84,6 +52,13 @@ int driver_run_f(long n, const int *test_index, const float *tilt, const float *
     return status;
 }}
 """
+
+
+def driver_source(plan: str) -> str:
+    """The driver translation unit of a plan's calibrator: driver_run (double) and driver_run_f (float)."""
+    return (f'#include "{plan}_calibrator.h"\n#include <stddef.h>\n'
+            + DRIVER_FUNCTION.format(plan=plan, suffix="", real="double")
+            + DRIVER_FUNCTION.format(plan=plan, suffix="_f", real="float"))
 
 #: Model bits of the generated solve (the header's <PLAN>_CALIBRATOR_* macros).
 ACCELEROMETER_K_LOWER, ACCELEROMETER_K2, GYROSCOPE_K_LOWER, GYROSCOPE_G = 1, 2, 4, 8
@@ -102,7 +77,7 @@ def build(station_dir: Path, plan: str, build_dir: Path, flags=("-O2",)) -> ctyp
     station = station_dir.name
     folder = station_dir / "calibrator" / plan
     driver = build_dir / f"{plan}_driver.c"
-    driver.write_text(DRIVER.format(plan=plan))
+    driver.write_text(driver_source(plan))
     library = build_dir / f"lib{plan}_calibrator.so"
     subprocess.run(["gcc", *STRICT_FLAGS, *flags, "-shared", "-fPIC", f"-I{folder}", f"-I{station_dir / 'c'}",
                     str(driver), str(folder / f"{plan}_calibrator.c"), str(station_dir / "c" / f"{station}.c"),

@@ -35,6 +35,7 @@ STARTUP = r"""
 #include <stddef.h>
 int main(void);
 void app_print(const char *text);
+void app_print_hex(unsigned long long bits, int digits);
 void _start(void);
 static long app_syscall(long number, long a, long b, long c)
 {
@@ -52,6 +53,18 @@ void app_print(const char *text)
         ++n;
     }
     (void)app_syscall(4, 1, (long)text, (long)n);
+}
+/* `digits` hex digits of `bits` and a space: floats' bits, exactly, without printf's float support */
+void app_print_hex(unsigned long long bits, int digits)
+{
+    char text[18];
+    int k;
+    for (k = 0; k < digits; ++k) {
+        text[k] = "0123456789abcdef"[(bits >> (4 * (digits - 1 - k))) & 15u];
+    }
+    text[digits] = ' ';
+    text[digits + 1] = '\0';
+    app_print(text);
 }
 void _start(void)
 {
@@ -145,19 +158,13 @@ def stack_usage(folder: Path) -> dict[str, int]:
 REFERENCE_F_MAIN = r"""
 #include "{station}.h"
 void app_print(const char *text);
+void app_print_hex(unsigned long long bits, int digits);
 static const float points[{n}][{width}] = {{ {points} }};
 static void print_bits(float value)
 {{
     union {{ float f; unsigned int u; }} bits;
-    char text[10];
-    int k;
     bits.f = value;
-    for (k = 0; k < 8; ++k) {{
-        text[k] = "0123456789abcdef"[(bits.u >> (28 - 4 * k)) & 15u];
-    }}
-    text[8] = ' ';
-    text[9] = '\0';
-    app_print(text);
+    app_print_hex(bits.u, 8);
 }}
 int main(void)
 {{

@@ -272,21 +272,15 @@ FIRMWARE_MAIN = r"""
 #include "{plan}_calibrator.h"
 #include "recording.h"
 void app_print(const char *text);
+void app_print_hex(unsigned long long bits, int digits);
 int driver_run(long n, const int *test_index, const double *tilt, const double *index, const double *acc,
                const double *gyr, unsigned int options, double sample_period, unsigned int model,
                double theta[42], double sigma[42], double density[6]);
-static void print_bits(double value) /* exact, and without printf's float support (newlib-nano) */
+static void print_bits(double value)
 {{
     union {{ double d; unsigned long long u; }} bits;
-    char text[18];
-    int k;
     bits.d = value;
-    for (k = 0; k < 16; ++k) {{
-        text[k] = "0123456789abcdef"[(bits.u >> (60 - 4 * k)) & 15u];
-    }}
-    text[16] = ' ';
-    text[17] = '\0';
-    app_print(text);
+    app_print_hex(bits.u, 16);
 }}
 int main(void)
 {{
@@ -349,7 +343,7 @@ def test_cortex_m4_firmware_builds_through_both_fragments_and_matches_the_host(s
     (app / "recording.h").write_text(_recording_header(test_index, rec.tilt, rec.index, rec.acc, rec.gyr, 0, rec.dt))
     (app / "main.c").write_text(FIRMWARE_MAIN.format(plan="small"))
     (app / "startup.c").write_text(cortex_m4.STARTUP)
-    (app / "driver.c").write_text(driver.DRIVER.format(plan="small"))
+    (app / "driver.c").write_text(driver.driver_source("small"))
     sources = [app / "main.c", app / "startup.c", app / "driver.c"]
     fragment = station_dir / "calibrator" / "small" / "small_calibrator"
     flags = f"{' '.join(STRICT_FLAGS)} -I{app}"
