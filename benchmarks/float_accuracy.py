@@ -27,8 +27,8 @@ from codegen_reference import Reference, random_inputs  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
 from fixturegen.codegen.accuracy import UNIT_ROUNDOFF, reference_float_bound  # noqa: E402
 from fixturegen.codegen.spec import station_functions  # noqa: E402
-from fixturegen.derive import derive_station  # noqa: E402
-from fixturegen.model import load_station  # noqa: E402
+from fixturegen.derivation.derive import derive_station  # noqa: E402
+from fixturegen.model.documents import load_station  # noqa: E402
 from test_codegen_c import CFunctions  # noqa: E402
 
 STATIONS = ("flat", "special45")

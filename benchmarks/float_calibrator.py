@@ -29,11 +29,12 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import calibrator_driver as driver  # noqa: E402
 import cortex_m4  # noqa: E402
-from fixturegen.calibrate import TRIADS, CalibrationModel, calibrate  # noqa: E402
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
-from fixturegen.plan import load_plan  # noqa: E402
-from fixturegen.segments import reference_models, segments  # noqa: E402
-from fixturegen.simulate import load_truth, simulate  # noqa: E402
+from fixturegen.calibration.segments import reference_models, segments  # noqa: E402
+from fixturegen.calibration.simulate import load_truth, simulate  # noqa: E402
+from fixturegen.derivation.derive import derive_mounting  # noqa: E402
+from fixturegen.model.plan import load_plan  # noqa: E402
 
 PLANS = ("standard_flat", "standard_special45", "paper_special45")
 MODELS = {"full K": CalibrationModel(), "K2 + G": CalibrationModel(accelerometer_K2=True, gyroscope_G=True)}
@@ -71,7 +72,7 @@ def main() -> int:
         print("|---|---|---|---|---|---|")
         for name in PLANS:
             plan = scaled_plan(name, args.samples, tmp)
-            sd = plan.derivation()
+            sd = derive_mounting(plan)
             write_station(tmp / "generated", sd.station.name, render_station(sd, [plan]))
             library = driver.build(tmp / "generated" / sd.station.name, name, tmp)
             rec = simulate(plan, truth, 5, progress=False)

@@ -22,7 +22,6 @@ import calibrator_driver as driver
 from conftest import CORTEX_M4, PLANS, ROOT, SMALL_PLAN, STRICT_FLAGS, TRUTHS, write
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate
 from fixturegen.codegen import render_station, write_station
-from fixturegen.errors import FixtureError
 from fixturegen.derivation.derive import derive_mounting
 from fixturegen.model.plan import load_plan
 from fixturegen.calibration.recording import read_recording, write_recording
@@ -361,13 +360,13 @@ def test_cortex_m4_firmware_builds_through_both_fragments_and_matches_the_host(s
     point = np.array([[0.5, 1.0, 0.25, 0.75, 9.81, 0.001, -0.002]], dtype=np.float32).astype(np.float64)
     f, w = Reference(derivations["special45"]).reference(point)
     from fixturegen import __version__
+    from fixturegen.model.documents import file_hash
 
     for how, elf in elves.items():
         status, text = cortex_m4.qemu_run(elf)
         assert status == 0, (how, status, text)
         provenance, reference, theta = text.splitlines()
-        assert provenance.split() == [__version__, plan.derivation().station.source_hash(),
-                                      __import__("fixturegen.model", fromlist=["file_hash"]).file_hash(plan.path)]
+        assert provenance.split() == [__version__, derive_mounting(plan).station.source_hash(), file_hash(plan.path)]
         values = _decode_bits(reference)
         np.testing.assert_allclose(values[0::2], f[0], rtol=0, atol=2e-6)
         np.testing.assert_allclose(values[1::2], w[0], rtol=0, atol=1e-10)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..derive import OMEGA, StationDerivation
+from ..derivation.derive import OMEGA, StationDerivation
 
 UNIT_ROUNDOFF = 2.0 ** -24
 LIBM_ULPS = 1
