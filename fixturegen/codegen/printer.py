@@ -307,7 +307,7 @@ def split_powers(factors) -> tuple[list, list]:
 class ExpressionPrinter:
     """Prints sympy expressions of +, -, *, /, integer powers, symbols and constants.
 
-    `literal(text)` wraps a positive constant's digits (C: `FG_C(...)`); `constants` maps symbols
+    `literal(text)` wraps a positive constant's digits (C float: `...F`); `constants` maps symbols
     that stand for exact constants to their values. Functions never reach the printer (trig is
     hoisted into symbols); anything else (sqrt of a variable, abs, ...) is an error, not a silent
     fallback.

@@ -11,7 +11,7 @@ from ..printer import CodeModel, ExpressionPrinter
 class Statements:
     """How one language writes the pieces of a straight-line function."""
 
-    literal: str  # format of a constant's digits, e.g. "FG_C({})"
+    literal: str  # format of a constant's digits, e.g. "{}F" (C float)
     sin: str
     cos: str
     local: str  # format of a local: "{name}" and "{value}"
