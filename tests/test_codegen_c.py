@@ -102,6 +102,59 @@ def test_float_reference_error_within_the_bound_that_grows_with_the_chain(render
     assert w_error <= bound.w, f"{station} {libm}: w_B error {w_error:.3g} > {bound.w:.3g}"
 
 
+LONG_CHAIN_FIXTURE = """
+kind: fixture
+name: long_chain
+description: A test fixture with a long correction chain, deviations about alternating axes.
+chain:
+  - z: index
+  - x: -30 deg
+correction:
+{rotations}
+deviations:
+{deviations}
+"""
+
+
+@pytest.mark.slow
+def test_float_bound_grows_with_the_chain_and_holds_for_a_long_one(derivations, tmp_path):
+    """A station whose canonical chain has 11 rotations (the table's 3, a constant setting, 7 deviations):
+    the bound grows with it, and reference_f stays within it with glibc and with newlib."""
+    import cortex_m4
+    from fixturegen.codegen import render_station, write_station
+    from fixturegen.codegen.accuracy import reference_float_bound
+    from fixturegen.derivation.derive import derive_station
+    from fixturegen.model.documents import load_station
+
+    axes = "yxzyxzy"
+    (tmp_path / "long_chain_fixture.yaml").write_text(LONG_CHAIN_FIXTURE.format(
+        rotations="\n".join(f"  - {axis}: d{k + 1}" for k, axis in enumerate(axes)),
+        deviations="\n".join(f"  - {{name: d{k + 1}, value: {0.1 * (k - 3):.1f} deg, sigma: 0.01 deg, "
+                             "range: [-1 deg, 1 deg], sign_convention: right-handed about its axis, "
+                             "description: a test deviation}" for k in range(len(axes)))))
+    station = (STATIONS / "special45.yaml").read_text().split("\ninvariants:")[0]
+    turntable = STATIONS.parent / "turntables" / "two_axis.yaml"
+    station = station.replace("name: special45", "name: long_chain").replace(
+        "turntable: ../turntables/two_axis.yaml", f"turntable: {turntable}").replace(
+        "fixture: ../fixtures/special45.yaml", "fixture: long_chain_fixture.yaml")
+    (tmp_path / "long_chain.yaml").write_text(station)
+    sd = derive_station(load_station(tmp_path / "long_chain.yaml"))
+    bound = reference_float_bound(sd)
+    assert bound.steps == 11 and bound.f_per_g > reference_float_bound(derivations["special45"]).f_per_g
+    write_station(tmp_path / "out", "long_chain", render_station(sd))
+    folder = tmp_path / "out" / "long_chain" / "c"
+    library = tmp_path / "liblong_chain.so"
+    run(["gcc", *STRICT_FLAGS, "-O2", "-fPIC", "-shared", str(folder / "long_chain.c"), "-o", str(library), "-lm"])
+    point = random_inputs(sd, POINTS).astype(np.float32).astype(np.float64)
+    want_f, want_w = Reference(sd).reference(point)
+    results = {"glibc": CFunctions(library, station_functions(sd), "float")("reference", "long_chain", point)}
+    if cortex_m4.have_toolchain() and cortex_m4.have_qemu():
+        results["newlib"] = cortex_m4.reference_f_with_newlib(folder, "long_chain", point, tmp_path)
+    for libm, (f, w) in results.items():
+        assert np.max(np.abs(f - want_f) / point[:, 4:5]) <= bound.f_per_g, libm
+        assert np.max(np.abs(w - want_w)) <= bound.w, libm
+
+
 @pytest.mark.parametrize("station", STATION_NAMES)
 def test_c_fails_on_a_wrong_value(derivations, c_libraries, station):
     """The comparison can fail: a deviation off by 1e-9 rad shows in f_B above the tolerance."""
