@@ -29,6 +29,7 @@ from ..derivation.derive import OMEGA, StationDerivation, derive_station
 from ..errors import FixtureError, Location
 from ..model.documents import find_stations, load_station
 from .backends import BACKENDS, PythonBackend
+from .accuracy import reference_float_bound
 from .calibrator import calibrator_files, plans_of, unsupported
 from .printer import digits17, lower
 from .spec import station_functions
@@ -95,7 +96,8 @@ def station_context(sd: StationDerivation) -> dict:
                "g": digits17(sp.sympify(nominal[sd.inputs[4]])),
                "deviations": [(d.name, digits17(nominal[d])) for d in sd.deviation_symbols]}
     return {"station": name, "PREFIX": name.upper(), "info": info, "functions": functions,
-            "deviations": [d.name for d in sd.deviation_symbols], "example": example}
+            "deviations": [d.name for d in sd.deviation_symbols], "example": example,
+            "float_bound": reference_float_bound(sd).text(float(nominal[sd.inputs[4]]))}
 
 
 def _metadata(context: dict) -> str:
