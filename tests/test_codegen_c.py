@@ -183,7 +183,8 @@ def test_float_functions_call_only_float_math(rendered, derivations, tmp_path, s
     double; every double function calls the double sincos only."""
     out, _ = rendered
     obj = tmp_path / "f.o"
-    _compile_strict("gcc", [], out / station / "c" / f"{station}.c", obj)
+    # declarations first in every block (C90 style, as MISRA reviews expect): (void) casts come after
+    _compile_strict("gcc", ["-Wdeclaration-after-statement"], out / station / "c" / f"{station}.c", obj)
     listing = run(["objdump", "-dr", str(obj)]).stdout
     for spec in station_functions(derivations[station]):
         body = _function_bodies(listing, f"{station}_{spec.name}_f")

@@ -183,8 +183,8 @@ def test_generated_c_compiles_with_strict_flags_and_runs_under_ubsan(small, tmp_
         for compiler, extra in (("gcc", []), ("arm-none-eabi-gcc", CORTEX_M4)):
             if shutil.which(compiler) is None:
                 pytest.skip(f"{compiler} not installed")
-            subprocess.run([compiler, *STRICT_FLAGS, "-O2", *extra, *include, "-c", str(source), "-o",
-                            str(tmp_path / "calibrator.o")], check=True, capture_output=True)
+            subprocess.run([compiler, *STRICT_FLAGS, "-Wdeclaration-after-statement", "-O2", *extra, *include, "-c",
+                            str(source), "-o", str(tmp_path / "calibrator.o")], check=True, capture_output=True)
     library = driver.build(small["dir"], "small", tmp_path, flags=("-O1", "-g", "-fsanitize=undefined",
                                                                    "-fno-sanitize-recover=all"))
     plan, rec = small["plan"], read_recording(small["recordings"]["increments_commanded"], small["plan"])
