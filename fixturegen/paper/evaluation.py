@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import earth
 from ..navigation.alignment import FineAlignment, fine_alignment, misalignment_between
-from ..calibration.estimator import CalibrationModel, CalibrationResult, calibrate
+from ..calibration.estimator import CalibrationModel, CalibrationResult, accumulate, calibrate, solve
 from ..calibration.imu_model import DEG_PER_HOUR, MICRO_G, ImuModel
 from ..navigation.strapdown import InitialState, NavigationResult, navigate
 from ..model.plan import Plan, TestSpec
@@ -112,6 +112,46 @@ def calibrate_both(plan: Plan, recording, model: CalibrationModel = EVALUATION_M
     return CalibrationPair(model, results["measured"], results["zero"])
 
 
+def calibrate_models(plan: Plan, recording, models: dict[str, CalibrationModel],
+                     compensated: dict[str, ReferenceModel],
+                     uncompensated: dict[str, ReferenceModel]) -> dict[str, CalibrationPair]:
+    """Calibrate one recording under each error model, with two sets of references. The per-test
+    statistics do not depend on the model, so each reference set is accumulated once."""
+    statistics = [[accumulate(s) for s in segments(plan, recording, references)]
+                  for references in (compensated, uncompensated)]
+    return {name: CalibrationPair(model, solve(statistics[0], model), solve(statistics[1], model))
+            for name, model in models.items()}
+
+
+def azimuth_references(plan: Plan, azimuth: float, deviations: str = "zero") -> dict[str, ReferenceModel]:
+    """`segments.reference_models` with the table azimuth ``azimuth`` (rad) instead of the station's."""
+    return {name: ReferenceModel(m.derivation, m.deviations, azimuth, m.mounting_rotation)
+            for name, m in reference_models(plan, deviations).items()}
+
+
+#: Column groups of a triad's Theta (3, 7): bias | K | K2 (accelerometer, diagonal) or G (gyroscope).
+THETA_GROUPS = {"accelerometer": {"bias": slice(0, 1), "K": slice(1, 4), "K2": slice(4, 7)},
+                "gyroscope": {"bias": slice(0, 1), "K": slice(1, 4), "G": slice(4, 7)}}
+
+
+def coefficient_change(pair: CalibrationPair) -> dict[str, dict[str, dict[str, np.ndarray]]]:
+    """Uncompensated minus compensated coefficients, per triad and group (bias, K, K2/G): the change
+    itself (SI, Theta layout) and in units of the compensated estimate's 1-sigma (0 where a coefficient
+    is not estimated)."""
+    out = {}
+    for triad, groups in THETA_GROUPS.items():
+        solution = pair.compensated.solutions[triad]
+        change = pair.uncompensated.solutions[triad].theta - solution.theta
+        sigma = np.zeros((3, 7))
+        for entries, s in zip(pair.compensated.model.parameter_entry_sets(triad), solution.sigma):
+            for i, j in entries:  # both entries of a shared symmetric-K coefficient
+                sigma[i, j] = s
+        in_sigma = np.divide(np.abs(change), sigma, out=np.zeros_like(change), where=sigma > 0)
+        out[triad] = {group: {"change": change[:, cols], "sigmas": in_sigma[:, cols]}
+                      for group, cols in groups.items()}
+    return out
+
+
 def correction_rotation(plan: Plan) -> np.ndarray:
     """``C_B^X`` of the plan's default mounting at the measured deviations (independent of tilt, index
     for the shipped fixtures): ``C_N^X(measured) C_N^B(nominal)^T`` at tilt = index = 0."""
@@ -188,6 +228,33 @@ def table2_alignments(plan: Plan, truth: Truth, coefficients: ImuModel, seeds: l
                                                     gravity, (w_ref[0], f_ref[0])))
         out.append(AzimuthAlignment(seed, *outcomes))
     return out
+
+
+def axis_toward_index(model: ReferenceModel, tilt: float, axis: int, heading: float = math.pi / 2) -> float:
+    """The index angle (rad, in [0, 2 pi)) at which body ``axis`` points at ``heading`` (rad from North;
+    default East) at this tilt, for an axis that the index axis turns about the vertical (tilt 0 on
+    the flat fixture: body y, z). From the model's own DCM: the heading of the axis is sampled every
+    degree and refined by secant steps. Raises ValueError when the axis is not horizontal there."""
+    grid = np.radians(np.arange(0.0, 360.0, 1.0))
+
+    def direction(index):
+        return model.dcm(np.full(np.size(index), tilt), np.atleast_1d(index))[:, axis, :]
+
+    def miss(index):  # heading error of the axis, wrapped to (-pi, pi]
+        d = direction(index)
+        return np.angle(np.exp(1j * (np.arctan2(d[:, 1], d[:, 0]) - heading)))
+
+    if np.max(np.abs(direction(grid)[:, 2])) > 1e-3:
+        raise ValueError(f"body axis {'xyz'[axis]} is not horizontal at tilt {math.degrees(tilt):g} deg")
+    a = float(grid[np.argmin(np.abs(miss(grid)))])
+    b = a + math.radians(0.5)
+    fa, fb = float(miss(a)[0]), float(miss(b)[0])
+    for _ in range(8):
+        if fb == fa:
+            break
+        a, b, fa = b, b - fb * (b - a) / (fb - fa), fb
+        fb = float(miss(b)[0])
+    return b % (2.0 * math.pi)
 
 
 # --- navigation (Fig. 9) ---------------------------------------------------------------------------
@@ -273,6 +340,7 @@ def schuler_tilt_position(tilt_ned: np.ndarray, gravity: float, lat: float, time
 
 
 __all__ = ["EVALUATION_MODEL", "shortened_plan", "static_plan", "AnalyticValues", "analytic_values",
-           "CalibrationPair", "calibrate_both", "correction_rotation", "AlignmentOutcome", "align_with_coefficients",
+           "CalibrationPair", "calibrate_both", "calibrate_models", "azimuth_references", "THETA_GROUPS",
+           "coefficient_change", "correction_rotation", "axis_toward_index", "AlignmentOutcome", "align_with_coefficients",
            "AzimuthAlignment", "table2_alignments", "NavigationErrors", "navigation_errors", "navigate_record",
            "NavigationRun", "navigate_with_coefficients", "self_aligned_states", "schuler_tilt_position"]
