@@ -212,7 +212,7 @@ def cmd_paper(args) -> int:
     from ..paper.run import run
 
     started = time.perf_counter()
-    paths = run(args.out, quick=args.quick, seed=args.seed)
+    paths = run(args.out, quick=args.quick, seed=args.seed, progress=args.progress)
     print(f"paper evaluation in {time.perf_counter() - started:.1f} s: " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 
@@ -299,6 +299,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output directory (replaced atomically)")
     p.add_argument("--quick", action="store_true", help="reduced sizes (CI); the full run is the default")
     p.add_argument("--seed", type=int, default=1, help="base seed of every simulation (default 1)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar over the long steps (default: on a terminal)")
     p.set_defaults(func=cmd_paper)
 
     for name, text in (("generate", "generate C, numpy and CasADi code of stations into --out"),
