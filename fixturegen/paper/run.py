@@ -124,7 +124,7 @@ class _Steps:
     def __init__(self, total: int, progress: bool | None):
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, unit="step", desc="paper", leave=False,
+        self.bar = tqdm(total=total, unit="step", desc="paper", leave=False, mininterval=0,
                         disable=None if progress is None else not progress)
 
     def __call__(self, what: str, n: int = 1):
