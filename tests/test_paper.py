@@ -177,12 +177,16 @@ def test_fig9_improvement_and_prediction(results, doc):
     assert starts == {("static", "true attitude"), ("vibration", "true attitude"), ("vibration", "self-aligned")}
 
 
-def test_fig9_truth_rectifies_through_k2(doc):
+def test_fig9_truth_rectifies_through_k2(results, doc):
     """K2_i E[f_i^2], E[f_i^2] = 0.01 g^2/Hz x 180 Hz on every axis, K2 = [25, -18, 12] ug/g^2."""
     f9 = doc["fig9"]
     assert f9["k2_ug_g2"]["true"] == pytest.approx([25.0, -18.0, 12.0])
     assert f9["rectification_ug"] == pytest.approx([25.0 * 1.8, -18.0 * 1.8, 12.0 * 1.8], rel=1e-3)
     assert f9["calibration_model"]["accelerometer_K2"] is True
+    # Its position error over the run, small-angle Schuler: |a_horizontal| t^2 / 2 (w_s t = 0.07 here).
+    a_ned = results.fig9["records"]["static"].c_n_rest.T @ (np.array(f9["rectification_ug"]) * 9.80665e-6)
+    t = f9["nav_s"]
+    assert f9["rectification_position_m"] == pytest.approx(np.hypot(a_ned[0], a_ned[1]) * t**2 / 2, rel=2e-3)
     assert paper.NO_K2 in {r["coefficients"] for r in f9["runs"]}
 
 

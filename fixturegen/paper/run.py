@@ -324,8 +324,13 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
            "angle": (float(np.sqrt(np.mean(vib.theta[:-1] ** 2))), SPECTRUM.angle_rms)}
     # Rectification: E[f_i^2] of the vibration, the same on every body axis for an isotropic PSD.
     rectification = special_truth.imu.accelerometer.K2 * SPECTRUM.accel_rms_m_s2 ** 2
+    # Its position error: a bias a_N acts as the tilt (a_E / g, -a_N / g) through the Schuler loop.
+    a_ned = c_rest.T @ rectification
+    rectified = schuler_tilt_position(np.array([a_ned[1], -a_ned[0], 0.0]) / true_model.gravity,
+                                      true_model.gravity, true_model.latitude, time)[-1]
     res.fig9 = {"runs": runs, "aligned": aligned, "prediction": prediction, "phi": phi9, "tilt_ned": tilt_n,
                 "pair": pair9, "records": records, "spectrum": SPECTRUM, "rms": rms, "rectification": rectification,
+                "rectification_position": rectified,
                 "k2": {"true": special_truth.imu.accelerometer.K2,
                        "compensated": pair9.compensated.imu_model().accelerometer.K2,
                        "sigma": np.array(pair9.compensated.sigma_model()["accelerometer"]["K2"])}}
@@ -539,6 +544,8 @@ def document(res: PaperResults) -> dict:
             "phi_arcsec": f9["phi"] / ARCSEC, "tilt_ned_arcsec": f9["tilt_ned"] / ARCSEC,
             "predicted_uncompensated_m": f9["prediction"][-1],
             "rectification_ug": f9["rectification"] / MICRO_G,
+            "rectification_left_ug": (f9["k2"]["true"] - f9["k2"]["compensated"]) * SPECTRUM.accel_rms_m_s2 ** 2 / MICRO_G,
+            "rectification_position_m": float(np.hypot(*f9["rectification_position"])),
             "k2_ug_g2": {k: x * G0**2 / MICRO_G for k, x in f9["k2"].items()},
             "self_aligned_difference_m": float(np.max(np.abs(sa["compensated"].position - sa["uncompensated"].position))),
             "self_alignment_error_arcmin": {k: x[1] / ARCMIN for k, x in f9["aligned"].items()},
@@ -823,7 +830,10 @@ def _fig9_lines(f9: dict) -> list[str]:
              "**Vibration rectifies through K2.** The vibration adds E[f_i^2] = (accel RMS)^2 on every body axis, so "
              f"an accelerometer with K2 reads [{', '.join(f'{x:+.1f}' for x in f9['rectification_ug'])}] ug more "
              "under vibration than at rest: a bias that a calibration without K2 cannot remove (the row "
-             f"\"{NO_K2}\") and one with K2 removes up to its K2 error.", "",
+             f"\"{NO_K2}\") and one with K2 removes up to its K2 error: "
+             f"[{', '.join(f'{x:+.1f}' for x in f9['rectification_left_ug'])}] ug left with the estimated K2. The "
+             f"whole rectification, uncorrected, moves the position by {f9['rectification_position_m']:.2f} m in "
+             f"{nav_s:g} s (through the Schuler loop).", "",
              "**Initialisation (an assumption: the paper does not say), both drawn in Fig. 9.** \"true attitude\" "
              "starts from the true attitude of the INS case, as a reference on the case (vibration table, vehicle "
              "mounting) gives it. A calibration must deliver outputs in the case frame; compensated coefficients "
