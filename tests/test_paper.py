@@ -3,7 +3,6 @@
 import copy
 import json
 import math
-from pathlib import Path
 
 import jsonschema
 import numpy as np
@@ -11,11 +10,12 @@ import pytest
 
 import wgs84
 
+from fixturegen import resources
 from fixturegen.paper import run as paper
 from fixturegen.calibration.imu_model import DEG_PER_HOUR
 from fixturegen.units import ARCMIN
 
-SCHEMA = json.loads((Path(paper.__file__).parent / "schema" / "paper_results.json").read_text())
+SCHEMA = json.loads((resources.schema_dir() / "paper_results.json").read_text())  # as shipped
 
 
 @pytest.fixture(scope="module")
