@@ -384,12 +384,17 @@ def plot_fig8(values, path: Path) -> None:
     plt.close(fig)
 
 
-def _nav_lines(ax, run, component, scale=1.0, step=1):
+def _style(label: str, dashed: bool) -> dict:
+    """Line style per coefficient set; `dashed` draws "uncompensated" dashed where it lies on "compensated"."""
+    if label == "true coefficients":
+        return {"color": COLOURS[label], "lw": 1.0, "ls": ":"}
+    return {"color": COLOURS[label], "lw": 1.4, "ls": "--" if dashed and label == "uncompensated" else "-"}
+
+
+def _nav_lines(ax, run, component, step=1, dashed=False):
     for label, errors in run.errors.items():
         e = errors.decimated(step)
-        y = e.horizontal if component == "h" else e.position[:, component] if isinstance(component, int) else None
-        ax.plot(e.time, y * scale, color=COLOURS[label], label=label, lw=1.4 if label != "true coefficients" else 1.0,
-                ls="-" if label != "true coefficients" else ":")
+        ax.plot(e.time, e.position[:, component], label=label, **_style(label, dashed))
 
 
 ROW_TITLES = {"vibration": "initial attitude = true case attitude",
@@ -408,9 +413,10 @@ def plot_fig9(results: PaperResults, path: Path, record_names: list[str], title:
         run = fig9["runs"][record_name]
         step = max(1, run.record.n // 3000)
         time = run.errors["compensated"].time[::step]
+        self_aligned = "self-aligned" in record_name  # compensated and uncompensated coincide there
         for ax, component, name in ((axes[0], 0, "north"), (axes[1], 1, "east")):
-            _nav_lines(ax, run, component, step=step)
-            if "self-aligned" not in record_name:
+            _nav_lines(ax, run, component, step=step, dashed=self_aligned)
+            if not self_aligned:
                 ax.plot(time, fig9["prediction"][::step, component], "k--", lw=0.9,
                         label="uncompensated, predicted (tilt + Schuler)")
             ax.set_xlabel("time (s)")
@@ -421,8 +427,7 @@ def plot_fig9(results: PaperResults, path: Path, record_names: list[str], title:
         ax = axes[2]
         for label, errors in run.errors.items():
             e = errors.decimated(step)
-            ax.semilogy(e.time[1:], np.maximum(e.horizontal[1:], 1e-6), color=COLOURS[label], label=label,
-                        ls="-" if label != "true coefficients" else ":")
+            ax.semilogy(e.time[1:], np.maximum(e.horizontal[1:], 1e-6), label=label, **_style(label, self_aligned))
         ax.set_xlabel("time (s)")
         ax.set_ylabel("horizontal position error (m, log)")
         ax.set_title(f"Horizontal: {ROW_TITLES[record_name]}", fontsize=9)
