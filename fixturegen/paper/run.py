@@ -654,7 +654,7 @@ def report_text(doc: dict) -> str:
               + ", ".join(f"{len(verdict['by_reading'][r])} of {verdict['total'][r]} in the {r} reading"
                           for r in verdict["by_reading"])
               + f". The evidence favours the {favoured} reading. Not reproduced: the paper's exact MAE values "
-              "(one unknown INS and plan; ours scatter by several percent between seeds).",
+              "(an unknown INS and plan; ours scatter between seeds by as much as the paper's differences).",
               f"- Table 2: the 18 arcmin effect is reproduced on the East-pointing gyro "
               f"{doc['table2']['east_axis'].upper()} ({doc['table2']['predicted_shift_deg_h']['xyz'.index(doc['table2']['east_axis'])]:.4f} "
               "deg/h, the paper 0.0639-0.0640); the absolute bias values are not (the paper does not say what its "
@@ -726,6 +726,9 @@ def _table1_lines(t1: dict, quick: bool) -> list[str]:
                  for v in az_full)
     az_g = max(v["coefficient_change"]["gyroscope"]["G"]["max_abs_change"] for v in az_full)
     az_b = max(v["coefficient_change"]["gyroscope"]["bias"]["max_abs_change"] for v in az_full)
+    per_seed = [x for v in az_full for row in v["gyro_mae_reduction_percent"]["per_seed"] for x in row]
+    az_up, az_all = sum(x < 0 for x in per_seed), len(per_seed)
+    az_spread = max(x for v in az_full for x in v["gyro_mae_reduction_percent"]["std"])
     diagonal_g = max(abs(x) for v in t1["variants"] if v["reading"] == "fixture_alpha" and v["model"] == "full K, diagonal G"
                      for x in v["gyro_mae_reduction_percent"]["mean"])
     lines += ["",
@@ -734,7 +737,7 @@ def _table1_lines(t1: dict, quick: bool) -> list[str]:
               f"[{', '.join(f'{p:+.4f}' for p in g['phi_deg'])}] deg): K_uncompensated = (I + K) C_B^X - I, "
               "G_uncompensated = G C_B^X, residuals unchanged (the calibration primer's gauge; largest MAE change "
               f"{max(abs(x) for v in fixture_full for x in v['gyro_mae_reduction_percent']['mean']):.1e} %). What "
-              f"changes is the coefficients, and the accelerometer's first: on standard_flat, seed {g['seed']}, the skew "
+              f"changes is the coefficients, the accelerometer's as well as the gyro's: on standard_flat, seed {g['seed']}, the skew "
               f"part of the gyro K change is [{', '.join(f'{x:+.0f}' for x in g['k_difference_skew_arcsec'])}] arcsec, the "
               f"scale factors move by [{', '.join(f'{x:+.0f}' for x in g['k_difference_scale_ppm'])}] ppm (cos(2 deg) - 1 "
               f"= {(math.cos(2 * DEG) - 1) / PPM:.0f} ppm), the gauge formula reproduces the uncompensated K to "
@@ -746,15 +749,17 @@ def _table1_lines(t1: dict, quick: bool) -> list[str]:
               "**The table-azimuth reading (`table_azimuth`) fits all three statements.** An error of A is a rotation "
               "about Down: gravity cannot see it, so the accelerometer MAE and coefficients do not change at all "
               f"(largest change {az_acc:.1e}); a body-frame K cannot absorb it, since it moves the earth rate "
-              "differently in each position, so the gyro MAE changes by a few percent and not always downwards per "
-              "seed (the paper: compensation \"does not always reduce the MAE, but actualizes it\"); the gyro K does "
+              "differently in each position, so the gyro MAE changes by a few percent and not always downwards "
+              f"({az_up} of {az_all} seed-axis values go up with compensation; the paper: compensation \"does not "
+              "always reduce the MAE, but actualizes it\"); the gyro K does "
               f"not move (largest change {az_k:.1e} arcsec) while the gyro bias (up to {az_b:.2f} deg/h) and the "
               f"acceleration terms G (up to {az_g:.2f} deg/h/g) do (\"mostly changes the acceleration terms\"). The "
               "evidence favours this reading: the paper's Table 1 is most likely a table-azimuth error, not the "
               "fixture deviation alpha of its Eq. (5). Not reproduced: the paper's values themselves; our MAE level "
               f"({min(g['gyro_mae_compensated_deg_h']):.2f}-{max(g['gyro_mae_compensated_deg_h']):.2f} deg/h on "
               "standard_flat) is the paper's order (0.29-0.49 deg/h), set by the gyro noise over one test, and the "
-              "reduction scatters between seeds by as much as its mean.", ""]
+              f"reduction scatters between seeds by up to {az_spread:.0f} percentage points (standard deviation), as "
+              "much as its mean.", ""]
     return lines
 
 
