@@ -26,8 +26,8 @@ from ..units import ARCMIN
 from ..navigation.vibration import VibrationRecord, corrected_increments, imu_increments
 from ..derivation.derive import derive_mounting
 
-#: The calibration model of the evaluation: full 9-term K for both triads, gyro g-sensitivity G (the
-#: shipped truths have G; the accelerometer K2 is left out because paper_* truths have none).
+#: The default calibration model of the evaluation: full 9-term K for both triads, gyro g-sensitivity G
+#: (the shipped truths have G; only paper_special45_k2 has an accelerometer K2, and Fig. 9 adds it).
 EVALUATION_MODEL = CalibrationModel(gyroscope_G=True)
 
 

@@ -1,8 +1,10 @@
 """`fixturegen paper --out DIR [--quick] [--seed N]`: the paper's evaluation, regenerated (docs/evaluation.md).
 
-`compute(quick, seed)` runs every simulation and returns the numbers (`PaperResults`); `write(results, out)`
-writes report.md and the PNG figures into a temporary folder next to `out` and renames it into place, so a
-failed run leaves nothing half-written. Deterministic for a seed: no dates or run times in the outputs.
+`compute(quick, seed, progress)` runs every simulation and returns the numbers (`PaperResults`);
+`document(results)` is every number of the report as JSON (results.json, schema/paper_results.json), and
+`report_text(document)` renders report.md from that alone; `write(results, out)` writes both and the PNG
+figures into a temporary folder next to `out` and renames it into place, so a failed run leaves nothing
+half-written. Deterministic for a seed: no dates or run times in the outputs.
 """
 
 from __future__ import annotations
