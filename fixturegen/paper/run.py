@@ -1,7 +1,7 @@
 """`fixturegen paper --out DIR [--quick] [--seed N]`: the paper's evaluation, regenerated (docs/evaluation.md).
 
 `compute(quick, seed, progress)` runs every simulation and returns the numbers (`PaperResults`);
-`document(results)` is every number of the report as JSON (results.json, schema/paper_results.json), and
+`document(results)` is every number of the report as JSON (results.json, model/schema/paper_results.json), and
 `report_text(document)` renders report.md from that alone; `write(results, out)` writes both and the PNG
 figures into a temporary folder next to `out` and renames it into place, so a failed run leaves nothing
 half-written. Deterministic for a seed: no dates or run times in the outputs.
@@ -488,7 +488,7 @@ def _run_row(record: str, initialisation: str, label: str, e) -> dict:
 
 
 def document(res: PaperResults) -> dict:
-    """Every number of the report, machine-readable (schema/paper_results.json); the report is rendered
+    """Every number of the report, machine-readable (model/schema/paper_results.json); the report is rendered
     from this document alone."""
     sizes = res.sizes
     f6, v = res.fig6, res.fig8
@@ -595,7 +595,7 @@ def report_text(doc: dict) -> str:
     sizes, quick, seed = doc["sizes"], doc["quick"], doc["seed"]
     lines = [f"# The paper's evaluation, regenerated{' (quick, reduced sizes)' if quick else ''}", "",
              f"Made by `{doc['command']}` (fixturegen {doc['fixturegen']}). Every number below comes from that "
-             "command and is in `results.json` beside this report (schema `fixturegen/schema/paper_results.json`); "
+             "command and is in `results.json` beside this report (schema `fixturegen/model/schema/paper_results.json`); "
              "the same seed gives the same report. Paper: Abdoli & Taghavi, *Modification in calibration of "
              "strapdown INS due to compensation of inherent error in fixture manufacturing* (Test and Evaluation "
              "section).", ""]
