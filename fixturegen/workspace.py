@@ -128,10 +128,11 @@ def relative(path: Path) -> Path:
 #: fixtures/): a station with its turntable and fixture, the plans that name it, their truth files.
 EXAMPLES = {
     "flat": ("turntables/two_axis.yaml", "fixtures/flat.yaml", "stations/flat.yaml", "plans/standard_flat.yaml",
-             "truth/industrial.yaml", "truth/paper_flat_azimuth.yaml"),
+             "plans/paper_flat_tilt_0_90.yaml", "truth/industrial.yaml", "truth/paper_flat_azimuth.yaml",
+             "truth/paper_flat_table_azimuth.yaml"),
     "special45": ("turntables/two_axis.yaml", "fixtures/special45.yaml", "stations/special45.yaml",
                   "plans/paper_special45.yaml", "plans/standard_special45.yaml",
-                  "plans/two_mountings_special45.yaml", "truth/paper_special45.yaml",
+                  "plans/two_mountings_special45.yaml", "truth/paper_special45.yaml", "truth/paper_special45_k2.yaml",
                   "truth/two_mountings_special45.yaml"),
 }
 EXAMPLE_CHOICES = (*EXAMPLES, "all")

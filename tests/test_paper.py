@@ -62,8 +62,9 @@ def test_fig8_numbers(results):
 
 
 @pytest.fixture(scope="module")
-def doc(written):
-    return json.loads((written / "results.json").read_text())
+def doc(results):
+    """The results document as a reader of results.json gets it."""
+    return json.loads(json.dumps(paper.document(results)))
 
 
 def test_results_json_follows_its_schema_and_the_schema_bites(doc):
@@ -79,10 +80,14 @@ def test_results_json_follows_its_schema_and_the_schema_bites(doc):
         jsonschema.validate(broken, SCHEMA)
 
 
-def test_results_json_is_deterministic(results, doc):
-    assert json.loads(json.dumps(paper.document(results))) == doc
+@pytest.mark.slow
+def test_written_results_json_is_the_document(results, doc, written):
+    assert json.loads((written / "results.json").read_text()) == doc
+    assert (written / "results.json").read_text() == json.dumps(paper.document(results), indent=1,
+                                                                ensure_ascii=False) + "\n"  # same bytes again
 
 
+@pytest.mark.slow
 def test_report_is_rendered_from_the_document(doc, written):
     assert paper.report_text(doc) + "\n" == (written / "report.md").read_text()
     edited = copy.deepcopy(doc)

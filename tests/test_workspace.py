@@ -39,7 +39,8 @@ def test_init_writes_the_example_layout_a_readme_and_ci(tmp_path, capsys):
                      "fixtures/fixtures/special45.yaml", "fixtures/plans/paper_special45.yaml",
                      "fixtures/plans/standard_special45.yaml", "fixtures/plans/two_mountings_special45.yaml",
                      "fixtures/stations/special45.yaml", "fixtures/truth/paper_special45.yaml",
-                     "fixtures/truth/two_mountings_special45.yaml", "fixtures/turntables/two_axis.yaml"]
+                     "fixtures/truth/paper_special45_k2.yaml", "fixtures/truth/two_mountings_special45.yaml",
+                     "fixtures/turntables/two_axis.yaml"]
     # The example files are the repository's, byte for byte, at the same relative paths.
     for name in files:
         if name.startswith("fixtures/"):
