@@ -20,6 +20,9 @@ ANGLE_UNITS: dict[str, sp.Expr] = {
     "urad": sp.Rational(1, 1000000),
 }
 
+#: Signs that stand for angle units, as engineers write them: 90°, 89°59'30" (also with primes).
+ANGLE_UNIT_SIGNS: dict[str, str] = {"°": "deg", "'": "arcmin", "\u2032": "arcmin", '"': "arcsec", "\u2033": "arcsec"}
+
 #: Length units (site height).
 LENGTH_UNITS: dict[str, sp.Expr] = {"m": sp.Integer(1), "km": sp.Integer(1000), "ft": sp.Rational(3048, 10000)}
 

@@ -28,7 +28,7 @@ from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScala
 from .. import earth, resources
 from .rotation import Rotation
 from ..errors import FixtureError, Location
-from .expr import FUNCTIONS, parse_angle, parse_number
+from .expr import CONSTANTS, FUNCTIONS, parse_angle, parse_literal, parse_number
 from .symbols import AZIMUTH, INDEX, RESERVED_NAMES, TILT
 from ..units import ACCELERATION_UNITS, ANGLE_UNITS, LENGTH_UNITS, valid_units
 
@@ -318,7 +318,7 @@ def _numeric_angle(node: _Node, key: str | int, what: str) -> sp.Expr:
     location = node.value_location(key)
     text = node.data[key]
     if isinstance(text, str) and re.search(r"[A-Za-z_]", text):
-        words = [w for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text) if w not in ANGLE_UNITS]
+        words = [w for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text) if w not in ANGLE_UNITS and w not in CONSTANTS]
         if words:
             raise FixtureError(location, f"{what} {text!r} is not a number",
                                f"write a number with an angle unit ({valid_units('angle')}), e.g. '0.268 deg'")
@@ -336,7 +336,7 @@ def _quantity(node: _Node, key: str, units: dict[str, sp.Expr], kind: str, examp
         raise FixtureError(location, f"{kind} without unit: {text!r}", f"valid units: {valid_units(kind)}")
     if unit not in units:
         raise FixtureError(location, f"unknown unit {unit!r}", f"valid {kind} units: {valid_units(kind)}")
-    return sp.Rational(number) * units[unit]
+    return parse_literal(number, location) * units[unit]
 
 
 def _check_name(node: _Node, key: str, seen: dict[str, Location], what: str) -> str:

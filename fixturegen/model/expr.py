@@ -7,12 +7,22 @@ knows the column of every token for error messages, and it never evaluates arbit
 Grammar::
 
     expr    := term (("+" | "-") term)*
-    term    := factor (("*" | "/") factor)*
+    term    := factor UNIT? (("*" | "/") factor UNIT?)*
     factor  := unary (("^" | "**") INTEGER)?
-    unary   := ("+" | "-") unary | primary
-    primary := NUMBER UNIT? | NAME | FUNC "(" expr ")" | "(" expr ")" UNIT?
+    unary   := ("+" | "-")* primary
+    primary := NUMBER (UNIT NUMBER UNIT ...)? | "pi" | NAME | FUNC "(" expr ")" | "(" expr ")"
+
+A unit applies to the product or quotient of pure numbers before it (`pi/4 rad`, `1/3 deg`), or to
+the factor before it when an angle precedes (`alpha + 2*30 arcsec`). Units are the names of
+`units.ANGLE_UNITS` or the signs `°`, `'` and `"` (also `′`, `″`); a Unicode minus `−` is a minus.
+Degrees-minutes-seconds are plain numbers with descending units: `89 deg 59 arcmin 30 arcsec`,
+`89°59'30"`; a sign in front applies to the whole angle.
 
 Numbers are kept exact (`90.268` is the rational 90268/1000), so `45 deg` is exactly pi/4.
+
+Limits (docs/fixture-format.md, "Expression limits") are checked on the text before anything is
+evaluated, so that hostile input ends in a clear error in milliseconds rather than a RecursionError
+or a number with a billion digits.
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ from typing import Callable, Mapping
 import sympy as sp
 
 from ..errors import FixtureError, Location
-from ..units import ANGLE_UNITS, valid_units
+from ..units import ANGLE_UNIT_SIGNS, ANGLE_UNITS, valid_units
 
 ANGLE, NUMBER = 1, 0  # dimensions: an angle, or a pure number
 
@@ -36,17 +46,95 @@ FUNCTIONS: dict[str, tuple[Callable[[sp.Expr], sp.Expr], int]] = {
     "sqrt": (sp.sqrt, NUMBER),
 }
 
+#: Named constants: pure numbers.
+CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi, "π": sp.pi}
+
+# --- limits (checked before evaluating) ----------------------------------------------------------
+#: Characters in one expression.
+MAX_LENGTH = 1000
+#: Nesting of parentheses and function calls, and signs in a row.
+MAX_DEPTH = 50
+#: Significant digits of one number.
+MAX_DIGITS = 40
+#: Decimal exponent of a number written with `e`: 1e-300 .. 1e300 (what a double holds).
+MAX_EXPONENT = 300
+#: Whole-number exponent of `^`.
+MAX_POWER = 64
+#: Size of any exact number the expression makes, in bits (about 1e-300 .. 1e300, as a double).
+MAX_BITS = 997
+
+#: Degrees-minutes-seconds: the units in the order they may follow one another, with the limit of
+#: every part after the first (minutes and seconds are below 60).
+DMS_ORDER = ("deg", "arcmin", "arcsec")
+
+_NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _TOKEN = re.compile(
-    r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z_0-9]*)"
-    r"|(?P<op>\*\*|[-+*/^()]))"
+    rf"\s*(?:(?P<number>{_NUMBER})|(?P<name>[A-Za-z_][A-Za-z_0-9]*|π)"
+    rf"|(?P<unit>[{''.join(ANGLE_UNIT_SIGNS)}])|(?P<op>\*\*|[-+*/^()]))"
 )
+_NUMBER_PARTS = re.compile(r"(?P<mantissa>\d+\.?\d*|\.\d+)(?:[eE](?P<exponent>[-+]?\d+))?")
+_MINUS_SIGNS = str.maketrans({"\u2212": "-"})  # the typographic minus, one character for one
 
 
 @dataclass(frozen=True)
 class Token:
-    kind: str  # "number", "name", "op" or "end"
+    kind: str  # "number", "name", "unit", "op" or "end"
     text: str
     column: int  # 0-based offset in the expression string
+
+    @property
+    def unit(self) -> str | None:
+        """The angle unit this token names, if any (`°` is `deg`)."""
+        if self.kind == "unit":
+            return ANGLE_UNIT_SIGNS[self.text]
+        return self.text if self.kind == "name" and self.text in ANGLE_UNITS else None
+
+
+def _fail(location: Location, column: int, problem: str, valid: str) -> FixtureError:
+    return FixtureError(location.shifted(column), problem, valid)
+
+
+def check_limits(text: str, location: Location) -> None:
+    """The expression limits, on the text alone: nesting, numbers, length. Linear time, in C loops."""
+    signs = re.search(rf"[-+](?:\s*[-+]){{{MAX_DEPTH}}}", text)
+    if signs:
+        raise _fail(location, signs.end() - 1, "expression nested too deeply (signs in a row)",
+                    f"at most {MAX_DEPTH} levels; write the expression more simply")
+    parens = [m.start() for m in re.finditer(r"[()]", text)]
+    depth = 0
+    for column in parens:
+        depth += 1 if text[column] == "(" else -1
+        if depth > MAX_DEPTH:
+            raise _fail(location, column, "expression nested too deeply (parentheses and function calls)",
+                        f"at most {MAX_DEPTH} levels; write the expression more simply")
+    if len(text) > MAX_LENGTH:
+        long_number = re.search(rf"\d{{{MAX_DIGITS + 1},}}", text)  # the more helpful message, if it applies
+        if long_number:
+            check_number(re.compile(_NUMBER).match(text, long_number.start()).group(), location, long_number.start())
+        raise _fail(location, 0, f"expression of {len(text)} characters is too long",
+                    f"at most {MAX_LENGTH} characters")
+    for match in re.finditer(_NUMBER, text):
+        check_number(match.group(), location, match.start())
+
+
+def check_number(text: str, location: Location, column: int = 0) -> None:
+    """A number literal within MAX_DIGITS significant digits and exponent +-MAX_EXPONENT."""
+    parts = _NUMBER_PARTS.fullmatch(text.lstrip("+-"))
+    digits = parts["mantissa"].replace(".", "").lstrip("0")
+    shown = text if len(text) <= 24 else f"{text[:10]}...{text[-10:]} ({len(text)} characters)"
+    if len(digits) > MAX_DIGITS:
+        raise _fail(location, column, f"number {shown} has {len(digits)} digits",
+                    f"at most {MAX_DIGITS} significant digits")
+    exponent = parts["exponent"]
+    if exponent is not None and (len(exponent.lstrip("+-0")) > 4 or abs(int(exponent)) > MAX_EXPONENT):
+        raise _fail(location, column, f"exponent of {shown} is out of range",
+                    f"exponents from -{MAX_EXPONENT} to {MAX_EXPONENT} (e.g. 1.5e-6 rad)")
+
+
+def parse_literal(text: str, location: Location) -> sp.Rational:
+    """A plain number such as `9.79573` or `1.2e3`, exact, within the limits."""
+    check_number(text, location)
+    return sp.Rational(text)
 
 
 def _tokenize(text: str, location: Location) -> list[Token]:
@@ -66,6 +154,14 @@ def _tokenize(text: str, location: Location) -> list[Token]:
     return tokens
 
 
+def _too_large(value: sp.Expr) -> bool:
+    """Whether an exact number in `value` lies outside about 1e-300 .. 1e300 (MAX_BITS)."""
+    for number in value.atoms(sp.Rational):
+        if number and abs(number.p.bit_length() - number.q.bit_length()) > MAX_BITS:
+            return True
+    return any(p.exp.is_Integer and abs(p.exp) > MAX_POWER for p in value.atoms(sp.Pow))
+
+
 @dataclass
 class Typed:
     """A parsed sub-expression with its dimension and the column where it starts."""
@@ -74,19 +170,22 @@ class Typed:
     dim: int
     column: int
     bare_number: bool = False  # a literal number without unit (for the "angle without unit" error)
+    literal: str | None = None  # the number as written, when the node is one (signs allowed)
+    negated: bool = False  # an odd number of minus signs before the literal
 
 
 class _Parser:
     def __init__(self, text: str, symbols: Mapping[str, sp.Symbol], location: Location):
-        self.text = text
+        self.text = text.translate(_MINUS_SIGNS)
         self.symbols = symbols
         self.location = location
-        self.tokens = _tokenize(text, location)
+        check_limits(self.text, location)
+        self.tokens = _tokenize(self.text, location)
         self.pos = 0
 
     # -- helpers -------------------------------------------------------------------------------
-    def peek(self) -> Token:
-        return self.tokens[self.pos]
+    def peek(self, ahead: int = 0) -> Token:
+        return self.tokens[min(self.pos + ahead, len(self.tokens) - 1)]
 
     def take(self) -> Token:
         token = self.tokens[self.pos]
@@ -94,18 +193,22 @@ class _Parser:
         return token
 
     def fail(self, column: int, problem: str, valid: str) -> FixtureError:
-        return FixtureError(self.location.shifted(column), problem, valid)
+        return _fail(self.location, column, problem, valid)
 
     def no_unit(self, node: Typed) -> FixtureError:
+        example = f"{node.literal} deg" if node.literal and node.literal != "pi" else \
+            "pi/4 rad" if node.literal else "45 deg"
         return self.fail(node.column, f"angle without unit in {self.text!r}",
-                         f"give the number a unit ({valid_units('angle')}), e.g. '45 deg'")
+                         f"give the number a unit ({valid_units('angle')}), e.g. '{example}'")
 
     def need(self, node: Typed, dim: int, what: str) -> None:
         if node.dim == dim:
             return
         if dim == ANGLE and node.dim == NUMBER:
             raise self.no_unit(node) if node.bare_number else self.fail(
-                node.column, f"{what} needs an angle in {self.text!r}", "use an angle with a unit or a name")
+                node.column, f"{what} needs an angle in {self.text!r}",
+                "use an angle with a unit or a name; a unit after a product or quotient of numbers applies to "
+                "all of it, e.g. 'pi/4 rad'")
         raise self.fail(node.column, f"{what} needs a pure number, got an angle in {self.text!r}",
                         "angles go inside sin, cos or tan")
 
@@ -117,6 +220,9 @@ class _Parser:
             raise self.fail(end.column, f"unexpected {end.text!r} in {self.text!r}",
                             "join terms with + - * /")
         self.need(node, want, "this field")
+        if _too_large(node.value):
+            raise self.fail(0, f"a number in {self.text!r} is out of range",
+                            f"numbers within about 1e-300 .. 1e300 and powers up to {MAX_POWER}")
         return node.value
 
     def expr(self) -> Typed:
@@ -135,17 +241,23 @@ class _Parser:
         return left
 
     def term(self) -> Typed:
-        left = self.factor()
+        left = self.with_unit(self.factor())
         while self.peek().text in ("*", "/"):
             op = self.take()
             right = self.factor()
-            dim = left.dim + right.dim if op.text == "*" else left.dim - right.dim
-            if dim not in (ANGLE, NUMBER):
-                raise self.fail(op.column, f"{'product' if op.text == '*' else 'quotient'} of angles is "
-                                f"not an angle in {self.text!r}", "multiply an angle only by pure numbers")
-            value = left.value * right.value if op.text == "*" else left.value / right.value
-            left = Typed(value, dim, left.column)
+            if self.peek().unit is not None and left.dim == NUMBER:  # `pi/4 rad`: the unit of the whole
+                left = self.with_unit(self.combine(left, op, right))
+            else:
+                left = self.combine(left, op, self.with_unit(right))
         return left
+
+    def combine(self, left: Typed, op: Token, right: Typed) -> Typed:
+        dim = left.dim + right.dim if op.text == "*" else left.dim - right.dim
+        if dim not in (ANGLE, NUMBER):
+            raise self.fail(op.column, f"{'product' if op.text == '*' else 'quotient'} of angles is "
+                            f"not an angle in {self.text!r}", "multiply an angle only by pure numbers")
+        value = left.value * right.value if op.text == "*" else left.value / right.value
+        return Typed(value, dim, left.column)
 
     def factor(self) -> Typed:
         base = self.unary()
@@ -157,37 +269,73 @@ class _Parser:
                                 "e.g. sin(a)^2")
             if base.dim != NUMBER:
                 raise self.fail(op.column, f"power of an angle in {self.text!r}", "raise only pure numbers")
-            base = Typed(base.value ** int(exponent.text), NUMBER, base.column)
+            power = int(exponent.text)
+            numbers = base.value.atoms(sp.Rational) if base.value.is_number else set()
+            bits = max((max(n.p.bit_length(), n.q.bit_length()) for n in numbers), default=1)
+            if power > MAX_POWER or bits * power > 4 * MAX_BITS:  # checked before the power is formed
+                problem = f"power {exponent.text} is too large" if power > MAX_POWER else \
+                    f"the power ^{exponent.text} makes a number beyond about 1e300"
+                raise self.fail(exponent.column, f"{problem} in {self.text!r}",
+                                f"whole exponents up to {MAX_POWER}, results within about 1e300")
+            base = Typed(base.value ** power, NUMBER, base.column)
         return base
 
     def unary(self) -> Typed:
-        if self.peek().text in ("+", "-"):
-            op = self.take()
-            inner = self.unary()
-            return Typed(-inner.value if op.text == "-" else inner.value, inner.dim, op.column,
-                         inner.bare_number)
-        return self.primary()
+        signs = []
+        while self.peek().text in ("+", "-"):  # a loop, not recursion: `- - - 45 deg` at any length
+            signs.append(self.take())
+        inner = self.primary()
+        if not signs:
+            return inner
+        negated = sum(sign.text == "-" for sign in signs) % 2 == 1
+        return Typed(-inner.value if negated else inner.value, inner.dim, signs[0].column, inner.bare_number,
+                     inner.literal, negated != inner.negated)
 
-    def unit_after(self, node: Typed) -> Typed:
+    def with_unit(self, node: Typed) -> Typed:
+        """`node UNIT`, with degrees-minutes-seconds after a plain number, or `node` when no unit follows."""
         token = self.peek()
-        if token.kind != "name" or token.text in self.symbols or token.text in FUNCTIONS:
+        unit = token.unit
+        if unit is None:
             if token.kind == "name":
-                raise self.fail(token.column, f"missing '*' before {token.text!r} in {self.text!r}",
-                                f"write e.g. 2*{token.text}")
+                if token.text in self.symbols or token.text in FUNCTIONS or token.text in CONSTANTS:
+                    raise self.fail(token.column, f"missing '*' before {token.text!r} in {self.text!r}",
+                                    f"write e.g. 2*{token.text}")
+                raise self.fail(token.column, f"unknown unit {token.text!r} in {self.text!r}",
+                                f"valid angle units: {valid_units('angle')}")
             return node
         self.take()
-        if token.text not in ANGLE_UNITS:
-            raise self.fail(token.column, f"unknown unit {token.text!r} in {self.text!r}",
-                            f"valid angle units: {valid_units('angle')}")
         if node.dim != NUMBER:
             raise self.fail(token.column, f"unit {token.text!r} after an angle in {self.text!r}",
                             "give units to numbers only")
-        return Typed(node.value * ANGLE_UNITS[token.text], ANGLE, node.column)
+        value = node.value * ANGLE_UNITS[unit]
+        if node.literal and node.literal not in CONSTANTS and unit in DMS_ORDER:
+            value = self.dms_rest(value, unit, node.negated)
+        return Typed(value, ANGLE, node.column)
+
+    def dms_rest(self, value: sp.Expr, unit: str, negated: bool) -> sp.Expr:
+        """The minutes and seconds after `89 deg`: `59 arcmin 30 arcsec`, `59'30"`."""
+        while self.peek().kind == "number":
+            number, unit_token = self.take(), self.peek()
+            following = unit_token.unit
+            if following is None:
+                raise self.fail(number.column, f"number {number.text} after an angle has no unit in {self.text!r}",
+                                "write degrees-minutes-seconds as '89 deg 59 arcmin 30 arcsec' or 89°59'30\"")
+            if following not in DMS_ORDER or DMS_ORDER.index(following) <= DMS_ORDER.index(unit):
+                raise self.fail(unit_token.column, f"{following} after {unit} in {self.text!r}",
+                                "degrees-minutes-seconds go deg, then arcmin, then arcsec")
+            self.take()
+            part = sp.Rational(number.text)
+            if part >= 60:
+                raise self.fail(number.column, f"{number.text} {following} is not below 60 in {self.text!r}",
+                                "minutes and seconds of an angle are below 60")
+            value += (-part if negated else part) * ANGLE_UNITS[following]
+            unit = following
+        return value
 
     def primary(self) -> Typed:
         token = self.take()
         if token.kind == "number":
-            return self.unit_after(Typed(sp.Rational(token.text), NUMBER, token.column, bare_number=True))
+            return Typed(sp.Rational(token.text), NUMBER, token.column, bare_number=True, literal=token.text)
         if token.kind == "name":
             if token.text in FUNCTIONS:
                 func, arg_dim = FUNCTIONS[token.text]
@@ -198,16 +346,21 @@ class _Parser:
                 return Typed(func(arg.value), NUMBER, token.column)
             if token.text in self.symbols:
                 return Typed(self.symbols[token.text], ANGLE, token.column)
+            if token.text in CONSTANTS:
+                return Typed(CONSTANTS[token.text], NUMBER, token.column, bare_number=True, literal="pi")
             if token.text in ANGLE_UNITS:
                 raise self.fail(token.column, f"unit {token.text!r} without a number in {self.text!r}",
                                 f"write e.g. '1 {token.text}'")
             known = ", ".join(sorted(self.symbols)) or "none"
             raise self.fail(token.column, f"undefined symbol {token.text!r} in {self.text!r}",
                             f"defined here: {known}")
+        if token.kind == "unit":
+            raise self.fail(token.column, f"unit {token.text!r} without a number in {self.text!r}",
+                            f"write e.g. '1{token.text}'")
         if token.text == "(":
             inner = self.expr()
             self.expect(")", "to close '('")
-            return self.unit_after(Typed(inner.value, inner.dim, token.column, inner.bare_number))
+            return Typed(inner.value, inner.dim, token.column, inner.bare_number)
         what = "end of expression" if token.kind == "end" else repr(token.text)
         raise self.fail(token.column, f"unexpected {what} in {self.text!r}",
                         "an angle such as '45 deg', a name, or a parenthesised expression")
