@@ -119,3 +119,29 @@ def test_a_false_zero_invariant_fails_and_a_bad_element_is_bad_input(run_cli, tm
     status, _, err = run_cli("verify", bad)
     assert status == 2
     assert "bad.yaml:7:22: invariants[0].zero: 'f_B[0]' is not an output element here; write M[i][j]" in err
+
+
+def test_eval_set_accepts_site_values(run_cli):
+    """lat, g and height: gravity follows WGS-84 (Somigliana, computed here) unless g is measured or set."""
+    def evaluate(path, *sets):
+        status, out, err = run_cli("eval", path, "--set", "tilt=0deg", "--set", "index=0deg", *sets, "--json")
+        assert status == 0, err
+        return json.loads(out)
+
+    flat = FIXTURES / "stations" / "flat.yaml"
+    data = evaluate(flat, "--set", "lat=45deg", "--set", "height=100m")
+    s2 = np.sin(np.pi / 4) ** 2
+    a, f, m, e2 = 6378137.0, 1 / 298.257223563, 0.00344978650684, (2 - 1 / 298.257223563) / 298.257223563
+    gamma = 9.7803253359 * (1 + 0.00193185265241 * s2) / np.sqrt(1 - e2 * s2)
+    expected = gamma * (1 - 2 / a * (1 + f + m - 2 * f * s2) * 100 + 3 / a ** 2 * 100 ** 2)
+    assert data["g"] == pytest.approx(expected, rel=1e-15) and data["inputs_rad"]["lat"] == pytest.approx(np.pi / 4)
+    c_n_x = np.array(data["C_N_X"])
+    assert np.allclose(data["w_B"], 7.292115e-5 * (np.cos(np.pi / 4) * c_n_x[:, 0] - np.sin(np.pi / 4) * c_n_x[:, 2]),
+                       rtol=0, atol=1e-19)
+    data = evaluate(FIXTURES / "stations" / "special45.yaml", "--set", "g=9.8 m/s^2")
+    assert data["g"] == 9.8 and np.allclose(data["f_B"], -9.8 * np.array(data["C_N_X"])[:, 2], rtol=0, atol=1e-15)
+    status, _, err = run_cli("eval", FIXTURES / "stations" / "special45.yaml", "--set", "tilt=0deg", "--set",
+                             "index=0deg", "--set", "height=10m")
+    assert status == 2 and "--set: height: the site gives a measured g, which height does not change" in err
+    status, _, err = run_cli("eval", flat, "--set", "tilt=0deg", "--set", "index=0deg", "--set", "g=98 m/s^2")
+    assert status == 2 and "gravity 98.0 m/s^2 is not a value on earth" in err

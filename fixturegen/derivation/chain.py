@@ -164,3 +164,89 @@ def rate_axes(chain: Sequence[Rotation], variable: sp.Symbol) -> sp.Matrix:
         unit[_AXIS_INDEX[rotation.axis]] = weight
         omega += product(chain[k + 1:]) * unit
     return omega
+
+
+# --- numeric evaluation, factor by factor ---------------------------------------------------------
+# A closed form of n factors is a DAG whose subtrees repeat: walked as a tree (`subs`, `evalf`,
+# `lambdify`) it costs about 3^n. Evaluating the canonical chain factor by factor costs n small
+# angle evaluations and n two-row updates (docs/derivation.md).
+
+#: The two rows an elementary rotation about each axis mixes (the third row is unchanged).
+OTHER_ROWS = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
+
+
+def rotate_rows(axis: str, c, s, m):
+    """R_axis * m for a rotation with cosine c and sine s, touching only the two rows it mixes.
+
+    `m` is a list of three rows (mpmath or float scalars) or an array whose last two axes are 3 x 3
+    (numpy: c and s broadcast over the leading axes)."""
+    i, j = OTHER_ROWS[axis]
+    if isinstance(m, np.ndarray):
+        out = m.copy()
+        c, s = np.asarray(c)[..., None], np.asarray(s)[..., None]
+        out[..., i, :] = c * m[..., i, :] + s * m[..., j, :]
+        out[..., j, :] = c * m[..., j, :] - s * m[..., i, :]
+        return out
+    out = list(m)
+    out[i] = [c * a + s * b for a, b in zip(m[i], m[j])]
+    out[j] = [c * b - s * a for a, b in zip(m[i], m[j])]
+    return out
+
+
+def chain_value(simple: SimpleChain, values: dict, digits: int = 30) -> np.ndarray:
+    """`P R_n ... R_1` at the given symbol values, as floats computed with `digits` digits (mpmath):
+    correctly rounded results, in milliseconds for any chain length."""
+    import mpmath
+
+    with mpmath.workdps(digits):
+        m = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
+        for rotation in simple.rotations:
+            angle = mpmath.mpf(sp.N(sp.sympify(rotation.angle).xreplace(values), digits))
+            m = rotate_rows(rotation.axis, mpmath.cos(angle), mpmath.sin(angle), m)
+        p = simple.permutation
+        return np.array([[float(sum(p[i][k] * m[k][j] for k in range(3))) for j in range(3)] for i in range(3)])
+
+
+class ChainFunction:
+    """`P R_n ... R_1` of a canonical chain as a numpy function of `symbols`, for many points at once:
+    arguments broadcast, the result has shape `broadcast shape + (3, 3)`."""
+
+    def __init__(self, simple: SimpleChain, symbols: Sequence[sp.Symbol]):
+        self.axes = [rotation.axis for rotation in simple.rotations]
+        self.angles = [sp.lambdify(list(symbols), rotation.angle, modules="numpy") for rotation in simple.rotations]
+        self.permutation = np.array(simple.permutation, dtype=float)
+
+    def __call__(self, *args) -> np.ndarray:
+        shape = np.broadcast(*args).shape if args else ()
+        m = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
+        for axis, angle in zip(self.axes, self.angles):
+            q = np.broadcast_to(np.asarray(angle(*args), dtype=float), shape)
+            m = rotate_rows(axis, np.cos(q), np.sin(q), m)
+        return self.permutation @ m
+
+
+def first_order_axes(chain: Sequence[Rotation], deviations: Sequence[sp.Symbol], numeric: bool = False
+                     ) -> dict[sp.Symbol, sp.Matrix]:
+    """psi_j of `C = (I - [sum_j psi_j delta_j x]) C_0 + O(delta^2)`, in the chain's last frame.
+
+    With `C = A_k R_k(theta_k) B_k` and `R_k' = -[e_k x] R_k`, a small change of theta_k changes C by
+    `-[(A_k e_k) x] C`; so psi_j = sum_k (d theta_k / d delta_j) A_k e_k, with A_k the product of the
+    factors after k, all at zero deviations. Exact (expanded at every factor, which keeps products of
+    constant angles small), or with `numeric` in 17-digit floats, for long chains and printing.
+    """
+    zero = {d: 0 for d in deviations}
+    axes = {d: sp.zeros(3, 1) for d in deviations}
+    after = sp.eye(3)  # A_k, built from the last factor backwards
+    for rotation in reversed(list(chain)):
+        angle = sp.sympify(rotation.angle)
+        for d in deviations:
+            weight = angle.diff(d).xreplace(zero)
+            if weight != 0:
+                axes[d] += weight * after[:, _AXIS_INDEX[rotation.axis]]
+        factor = elementary(rotation.axis, angle.xreplace(zero))
+        if numeric:
+            factor = factor.evalf(17)
+        after = (after * factor).applyfunc(sp.expand)
+    if numeric:
+        return {d: axis.evalf(17) for d, axis in axes.items()}
+    return axes

@@ -326,8 +326,12 @@ def _numeric_angle(node: _Node, key: str | int, what: str) -> sp.Expr:
 
 
 def _quantity(node: _Node, key: str, units: dict[str, sp.Expr], kind: str, example: str) -> sp.Expr:
-    location = node.value_location(key)
-    text = str(node.data[key]).strip()
+    return parse_quantity(str(node.data[key]), units, kind, example, node.value_location(key))
+
+
+def parse_quantity(text: str, units: dict[str, sp.Expr], kind: str, example: str, location: Location) -> sp.Expr:
+    """A number with a unit of `kind` (`1200 m`, `9.7965 m/s^2`), exact, in SI."""
+    text = text.strip()
     match = re.fullmatch(r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S*)", text)
     if not match:
         raise FixtureError(location, f"{text!r} is not a number with a unit", f"e.g. {example!r}")
