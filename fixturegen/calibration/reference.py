@@ -110,7 +110,7 @@ def _own_fixture(derivation: StationDerivation) -> bool:
 def _deviation_values(derivation: StationDerivation, deviations: Mapping | None) -> list[float]:
     """Deviation values in input order: measured by default; a mapping (by name or symbol) overrides,
     and names it leaves out are zero ("no compensation" for `{}`)."""
-    measured = {d.name: float(d.value) for d in derivation.station.fixture.deviations}
+    measured = {d.name: float(d.value) for d in derivation.station.deviations}
     if deviations is None:
         return [measured[s.name] for s in derivation.deviation_symbols]
     by_name = {(k.name if isinstance(k, sp.Symbol) else str(k)): float(v) for k, v in deviations.items()}

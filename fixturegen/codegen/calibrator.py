@@ -98,7 +98,7 @@ def plan_context(plan: Plan, context: dict) -> dict:
     derivation = context["derivation"]
     nominal = derivation.nominal_values()
     symbols = derivation.inputs
-    measured = {d.name: float(d.value) for d in derivation.station.fixture.deviations}
+    measured = {d.name: float(d.value) for d in derivation.station.deviations}
     tests = []
     for test in plan.tests:
         limit = plan.n_samples(test) if test.type == "rate" and test.turns else 0

@@ -160,8 +160,9 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
     """The functions every station gets, in the order they are generated and documented."""
     deviations = sd.deviation_symbols
     dev_names = tuple(d.name for d in deviations)
+    whose = "fixture" if len(deviations) == len(sd.station.fixture.deviations) else "turntable, station and fixture"
     dev = (Argument("deviations", tuple(deviations), (len(deviations), 1), "rad",
-                    "measured fixture deviations, in this order: " + ", ".join(dev_names), dev_names),) \
+                    f"measured {whose} deviations, in this order: " + ", ".join(dev_names), dev_names),) \
         if deviations else ()
     tilt = _scalar(TILT, "rad", "outer (tilt) axis angle of the turntable")
     index = _scalar(INDEX, "rad", "inner (index) axis angle of the turntable")

@@ -213,40 +213,55 @@ class ChainFunction:
 
     def __init__(self, simple: SimpleChain, symbols: Sequence[sp.Symbol]):
         self.axes = [rotation.axis for rotation in simple.rotations]
-        self.angles = [sp.lambdify(list(symbols), rotation.angle, modules="numpy") for rotation in simple.rotations]
+        self.angles = sp.lambdify(list(symbols), [rotation.angle for rotation in simple.rotations], modules="numpy")
         self.permutation = np.array(simple.permutation, dtype=float)
 
     def __call__(self, *args) -> np.ndarray:
         shape = np.broadcast(*args).shape if args else ()
         m = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
-        for axis, angle in zip(self.axes, self.angles):
-            q = np.broadcast_to(np.asarray(angle(*args), dtype=float), shape)
+        for axis, angle in zip(self.axes, self.angles(*args)):
+            q = np.broadcast_to(np.asarray(angle, dtype=float), shape)
             m = rotate_rows(axis, np.cos(q), np.sin(q), m)
         return self.permutation @ m
 
 
-def first_order_axes(chain: Sequence[Rotation], deviations: Sequence[sp.Symbol], numeric: bool = False
-                     ) -> dict[sp.Symbol, sp.Matrix]:
-    """psi_j of `C = (I - [sum_j psi_j delta_j x]) C_0 + O(delta^2)`, in the chain's last frame.
+def first_order(chain: Sequence[Rotation] | SimpleChain, deviations: Sequence[sp.Symbol], numeric: bool = False
+                ) -> tuple[dict[sp.Symbol, sp.Matrix], sp.Matrix]:
+    """(psi, C_0) of `C = (I - [sum_j psi_j delta_j x]) C_0 + O(delta^2)`, psi_j in the chain's last frame.
 
     With `C = A_k R_k(theta_k) B_k` and `R_k' = -[e_k x] R_k`, a small change of theta_k changes C by
     `-[(A_k e_k) x] C`; so psi_j = sum_k (d theta_k / d delta_j) A_k e_k, with A_k the product of the
-    factors after k, all at zero deviations. Exact (expanded at every factor, which keeps products of
-    constant angles small), or with `numeric` in 17-digit floats, for long chains and printing.
+    factors after k (and a canonical chain's permutation), all at zero deviations; C_0 is the whole
+    product there. Exact (expanded at every factor, which keeps products of constant angles small), or
+    with `numeric` in floats with the other symbols kept (`0.7071*cos(index)`): constant factors are
+    multiplied in numpy and only the factors of test variables symbolically, so that long chains take
+    milliseconds. A canonical chain (simplify_chain) gives the same result with fewer factors.
     """
-    zero = {d: 0 for d in deviations}
+    rotations = chain.rotations if isinstance(chain, SimpleChain) else tuple(chain)
+    permutation = chain.permutation if isinstance(chain, SimpleChain) else np.eye(3, dtype=int)
+    zero = {d: sp.Integer(0) for d in deviations}
     axes = {d: sp.zeros(3, 1) for d in deviations}
-    after = sp.eye(3)  # A_k, built from the last factor backwards
-    for rotation in reversed(list(chain)):
+    # A_k, built from the last factor backwards: numpy while every factor so far is constant.
+    after = np.array(permutation, dtype=float) if numeric else sp.Matrix(permutation)
+    for rotation in reversed(rotations):
         angle = sp.sympify(rotation.angle)
         for d in deviations:
             weight = angle.diff(d).xreplace(zero)
             if weight != 0:
-                axes[d] += weight * after[:, _AXIS_INDEX[rotation.axis]]
-        factor = elementary(rotation.axis, angle.xreplace(zero))
-        if numeric:
-            factor = factor.evalf(17)
-        after = (after * factor).applyfunc(sp.expand)
+                axes[d] += weight * sp.Matrix(after[:, _AXIS_INDEX[rotation.axis]])
+        angle = angle.xreplace(zero)
+        if isinstance(after, np.ndarray) and angle.is_number:
+            after = after @ elementary_numeric(rotation.axis, float(angle))
+        else:
+            after = (sp.Matrix(after) * elementary(rotation.axis, angle)).applyfunc(sp.expand)
     if numeric:
-        return {d: axis.evalf(17) for d, axis in axes.items()}
-    return axes
+        return {d: chop(axis) for d, axis in axes.items()}, chop(sp.Matrix(after))
+    return {d: axis.applyfunc(sp.expand) for d, axis in axes.items()}, after
+
+
+def chop(matrix: sp.Matrix, tiny: float = 1e-14) -> sp.Matrix:
+    """Expanded, with round-off coefficients (|c| < tiny) set to zero: for float forms that are printed."""
+    def clean(e):
+        e = sp.expand(sp.sympify(e))
+        return e.xreplace({f: 0 for f in e.atoms(sp.Float) if abs(f) < tiny})
+    return matrix.applyfunc(clean)

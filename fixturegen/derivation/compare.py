@@ -101,7 +101,7 @@ def compare(derivation, matrix_file: Path, points: int = 100) -> Comparison:
     inputs = [s for s in symbols.values()]
     with mpmath.workdps(DIGITS):
         evaluator = _Evaluator(inputs)
-        sample = random_points(inputs, _ranges(fd), points)
+        sample = random_points(inputs, _ranges(derivation), points)
         rows = compare_matrices(matrices[typed.name], typed.rows, evaluator, sample)
         det_error = orth_error = mpmath.mpf(0)
         for point in sample:

@@ -95,7 +95,8 @@ class StationDerivation:
 
     @property
     def deviation_symbols(self) -> list[sp.Symbol]:
-        return self.fixture.deviation_symbols
+        """The turntable's, the station's and the fixture's deviations (model.Station.deviations)."""
+        return [d.symbol for d in self.station.deviations]
 
     @property
     def inputs(self) -> list[sp.Symbol]:
@@ -140,12 +141,12 @@ class StationDerivation:
         """The station's fixed inputs: table azimuth, site latitude and gravity, measured deviations."""
         return {AZIMUTH: self.station.azimuth, LAT: self.station.site.latitude,
                 G: sp.Float(self.station.site.g, 17) if self.station.site.g_measured is None
-                else self.station.site.g_measured, **self.station.fixture.measured()}
+                else self.station.site.g_measured, **self.station.measured()}
 
 
 def derive_station(station: Station) -> StationDerivation:
     fixture = derive_fixture(station.fixture)
-    turntable = tuple(station.turntable.chain)
+    turntable = tuple(station.base) + tuple(station.turntable.chain)
     full = turntable + fixture.actual_chain
     derivation = StationDerivation(station, fixture, turntable, full)
     derivation.simple = {"C_N_T": simplify_chain(turntable), "C_N_X": simplify_chain(full)}
@@ -154,10 +155,25 @@ def derive_station(station: Station) -> StationDerivation:
 
 @dataclass
 class TurntableDerivation:
-    """A turntable file alone: its DCM C_N^T over tilt and A."""
+    """A turntable file alone: its DCM C_N^T over tilt, A and the table's deviations."""
 
     turntable: Turntable
     simple: dict[str, SimpleChain] = field(default_factory=dict)
+
+    @property
+    def deviation_symbols(self) -> list[sp.Symbol]:
+        return [d.symbol for d in self.turntable.deviations]
+
+    @property
+    def nominal_chain(self) -> tuple[Rotation, ...]:
+        """The chain at zero deviations: the table as designed."""
+        zero = {s: 0 for s in self.deviation_symbols}
+        return tuple(r.subs(zero) for r in self.turntable.chain)
+
+    @property
+    def error_chain(self) -> tuple[Rotation, ...]:
+        """Actual after inverse nominal, `C_N_T (C_N_T at zero)^T`: the table's error rotation, in T."""
+        return tuple(inverse_chain(self.nominal_chain)) + tuple(self.turntable.chain)
 
     @cached_property
     def C_N_T(self) -> sp.Matrix:

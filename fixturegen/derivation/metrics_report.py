@@ -10,11 +10,14 @@ import numpy as np
 import sympy as sp
 
 from ..atomic import atomic_write
+from .chain import ChainFunction, chain_value
 from .derive import OMEGA
 from ..errors import FixtureError, Location
 from ..model.expr import parse_angle
-from .metrics import first_order, inf_norm, matrix_metrics, rotation_angle, sensitivities, trace
+from .metrics import (_variables, deviation_axes, first_order, inf_norm, matrix_metrics, rotation_angle,
+                      sensitivities, trace)
 from ..units import ARCSEC, DEG
+from .verify import SYMBOLIC_FACTORS
 
 
 def parse_sweep(text: str, names: dict[str, sp.Symbol]) -> tuple[sp.Symbol, float, float]:
@@ -34,17 +37,30 @@ def parse_sweep(text: str, names: dict[str, sp.Symbol]) -> tuple[sp.Symbol, floa
 
 
 def sweep(fd, symbol: sp.Symbol, lo: float, hi: float, steps: int) -> dict:
-    """Metrics of C_B^X along one deviation, the others held at zero (their isolated effect)."""
-    symbols = fd.deviation_symbols
-    correction = sp.lambdify(symbols, fd.C_B_X, modules="numpy")
+    """Metrics of C_B^X along one deviation, the others held at zero (their isolated effect); other
+    symbols of the correction (`index`, when a deviation precedes the index turn) at zero too."""
+    symbols = fd.deviation_symbols + _variables(fd)
     values = np.linspace(lo, hi, steps)
+    # Factor by factor (chain.ChainFunction): lambdify of a long closed form prints a tree of ~3^n nodes.
+    corrections = ChainFunction(fd.simple["C_B_X"], symbols)(*[values if s == symbol else 0.0 for s in symbols])
     rows = {"trace": [], "inf_norm": [], "angle_arcsec": []}
-    for v in values:
-        c = np.array(correction(*[v if s == symbol else 0.0 for s in symbols]), dtype=float)
+    for c in np.broadcast_to(corrections, (steps, 3, 3)):
         rows["trace"].append(trace(c))
         rows["inf_norm"].append(inf_norm(c))
         rows["angle_arcsec"].append(rotation_angle(c) / ARCSEC)
     return {"deviation": symbol.name, "values_deg": (values / DEG).tolist(), **rows}
+
+
+def _numbers(vector) -> list:
+    """Floats where the elements are constants, else their text with 6 significant digits."""
+    def text(v):
+        v = v.evalf(6) if v.atoms(sp.Float) else v
+        return sp.sstr(v.xreplace({f: sp.Integer(int(f)) for f in v.atoms(sp.Float) if f == int(f)}))
+    return [float(v) if v.is_number else text(v) for v in vector]
+
+
+def _text(value) -> str:
+    return f"{value:+.6f}" if isinstance(value, float) else value
 
 
 def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
@@ -82,8 +98,10 @@ def metrics_command(document, derivation, args) -> int:
     if args.plot and not Path(args.plot).parent.exists():
         raise FixtureError(Location("--plot"), f"folder {Path(args.plot).parent} does not exist", "create it first")
     measured = fixture.measured()
-    at_measured = np.array(fd.C_B_X.subs(measured).evalf(20), dtype=float)
+    variables = _variables(fd)
+    at_measured = chain_value(fd.simple["C_B_X"], {**measured, **{v: 0 for v in variables}})
     linear = first_order(fd)
+    axes = deviation_axes(derivation)
     out = {
         "file": str(args.path),
         "at_measured": {"deviations_arcsec": {d.name: float(d.value) / ARCSEC for d in fixture.deviations},
@@ -95,8 +113,13 @@ def metrics_command(document, derivation, args) -> int:
             "remainder_at_measured": linear.remainder_at_measured,
             "ranges_deg": {d.name: [float(d.range[0]) / DEG, float(d.range[1]) / DEG] for d in fixture.deviations},
         },
+        "axes": {name: {frame: _numbers(v) for frame, v in by.items()} for name, by in axes.items()},
     }
-    if station:
+    if variables:
+        out["at_measured"]["at"] = {v.name: 0.0 for v in variables}
+    if station and len(derivation.simple["C_N_X"].rotations) > SYMBOLIC_FACTORS:
+        out["sensitivity_form"] = "df_B/d delta = f_B x psi_B, dw_B/d delta = w_B x psi_B (psi_B: axes, B)"
+    elif station:
         omega = sp.Symbol("Omega")  # print earth rate by name, not as the rational 7.292115e-5
         out["sensitivity"] = {name: {k: [sp.sstr(e if k == "f_B" else omega * sp.factor_terms(sp.expand(e / OMEGA)))
                                          for e in v] for k, v in by.items()}
@@ -112,16 +135,25 @@ def metrics_command(document, derivation, args) -> int:
         return 0
     m = out["at_measured"]
     print(f"{args.path}: correction C_B_X at the measured deviations "
-          + ", ".join(f"{k} = {v:.1f} arcsec" for k, v in m["deviations_arcsec"].items()))
+          + ", ".join(f"{k} = {v:.1f} arcsec" for k, v in m["deviations_arcsec"].items())
+          + "".join(f", {name} = 0" for name in m.get("at", {})))
     print(f"  trace      {m['trace']:.12f}   (ideal 3)")
     print(f"  inf-norm   {m['inf_norm']:.12f}   (ideal 1)")
     print(f"  angle      {m['angle_arcsec']:.3f} arcsec")
     print("  first order: C_B_X = I - [phi x], phi = J delta, with J columns (rad/rad):")
     for name, column in out["first_order"]["J"].items():
-        print(f"    {name:>8}: [{', '.join(f'{v:+.6f}' for v in column)}]")
+        print(f"    {name:>8}: [{', '.join(_text(v) for v in column)}]")
     print(f"  first-order error: {linear.remainder_at_measured:.3g} at the measured values, "
           f"<= {linear.remainder_bound:.3g} over the declared ranges (sampled, element max)")
-    if station:
+    print("  first-order rotation axis of each deviation (rad/rad), in the nominal body frame B and the table "
+          "frame T:" if "B" in next(iter(out["axes"].values()), {"B": 0}) else
+          "  first-order rotation axis of each deviation (rad/rad), in the table frame T:")
+    for name, by in out["axes"].items():
+        print(f"    {name:>8}: " + "; ".join(f"{frame} [{', '.join(_text(v) for v in vector)}]"
+                                              for frame, vector in by.items()))
+    if "sensitivity_form" in out:
+        print(f"  sensitivity at zero deviations: {out['sensitivity_form']}")
+    elif station:
         print("  sensitivity of f_B (m/s^2 per rad) and w_B (rad/s per rad) at zero deviations:")
         for name, by in out["sensitivity"].items():
             for key, values in by.items():

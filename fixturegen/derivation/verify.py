@@ -234,9 +234,11 @@ def compare_matrices(derived: sp.Matrix, typed: sp.Matrix, evaluator: _Evaluator
 
 
 def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: dict[str, sp.Matrix],
-               evaluator: _Evaluator, points, symbols_by_name: dict[str, sp.Symbol]) -> PropertyResult:
+               evaluator: _Evaluator, points, symbols_by_name: dict[str, sp.Symbol], derivation=None) -> PropertyResult:
     name = f"invariant '{invariant.name}'"
     numeric = f"numeric ({len(points)} points, {DIGITS} digits)"
+    if invariant.deviation is not None:
+        return _axis_invariant(invariant, derivation, evaluator, points)
     if invariant.independent_of:
         matrix = matrices[invariant.matrix]
         variables = [symbols_by_name[v] for v in invariant.independent_of]
@@ -266,6 +268,25 @@ def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: di
         return PropertyResult(name, True, "exact", f"{invariant.zero} = 0 at the given values")
     worst = max(abs(mpmath.mpf(evaluator.compile(element)(*point))) for point in points)
     return PropertyResult(name, worst < TOLERANCE, numeric, f"max |{invariant.zero}| {mpmath.nstr(worst, 3)}")
+
+
+def _axis_invariant(invariant: Invariant, derivation, evaluator: _Evaluator, points) -> PropertyResult:
+    """A deviation's first-order axis in B or T (metrics.deviation_axes): exact up to SYMBOLIC_FACTORS
+    factors, then each element compared exactly where sympy shows it, else numerically."""
+    from .metrics import deviation_axes
+
+    name = f"invariant '{invariant.name}'"
+    derived = deviation_axes(derivation, numeric=False)[invariant.deviation][invariant.axis_in]
+    results = [_equal_elements(derived[k], invariant.axis[k], evaluator, points) for k in range(3)]
+    bad = [k + 1 for k, (equal, _) in enumerate(results) if not equal]
+    shown = ", ".join(sp.sstr(e) for e in derived)
+    if bad:
+        return PropertyResult(name, False, f"numeric ({len(points)} points, {DIGITS} digits)",
+                              f"the first-order axis of {invariant.deviation} in {invariant.axis_in} is [{shown}], "
+                              f"not as declared (element(s) {bad})")
+    how = "exact" if all(how == "exact" for _, how in results) else f"numeric ({len(points)} points, {DIGITS} digits)"
+    return PropertyResult(name, True, how, f"first-order axis of {invariant.deviation} in {invariant.axis_in}: "
+                          f"[{shown}]")
 
 
 def _element(text: str, outputs: dict[str, sp.Matrix]) -> sp.Expr:
@@ -302,9 +323,14 @@ def verify(derivation, points: int = DEFAULT_POINTS) -> Report:
         return _verify_fixture(derivation, points)
 
 
-def _ranges(fixture_derivation: FixtureDerivation) -> dict:
+def _ranges(derivation) -> dict:
+    """Sampling ranges: every deviation of the file (a station's: turntable, station and fixture) in its
+    declared range, latitude and gravity over the earth's."""
+    deviations = derivation.station.deviations if isinstance(derivation, StationDerivation) else \
+        derivation.turntable.deviations if isinstance(derivation, TurntableDerivation) else \
+        derivation.fixture.deviations
     ranges = {d.symbol: (mpmath.mpf(sp.N(d.range[0], DIGITS + 5)), mpmath.mpf(sp.N(d.range[1], DIGITS + 5)))
-              for d in fixture_derivation.fixture.deviations}
+              for d in deviations}
     ranges[LAT] = (-mpmath.pi / 2, mpmath.pi / 2)
     ranges[G] = (mpmath.mpf("9.78"), mpmath.mpf("9.84"))
     return ranges
@@ -316,22 +342,35 @@ def _fixture_matrices(fd: FixtureDerivation) -> dict:
 
 
 def _verify_fixture(fd: FixtureDerivation, count: int, station: StationDerivation | None = None) -> Report:
-    symbols = [TILT, INDEX, AZIMUTH, LAT, G, *fd.deviation_symbols]
+    symbols = [TILT, INDEX, AZIMUTH, LAT, G, *(station or fd).deviation_symbols]
     evaluator = _Evaluator(symbols)
-    points = random_points(symbols, _ranges(fd), count)
+    points = random_points(symbols, _ranges(station or fd), count)
     named = _fixture_matrices(fd)
     if station is not None:
         named["C_N_T"] = (station.simple["C_N_T"], station.turntable_chain)
         named["C_N_X"] = (station.simple["C_N_X"], station.full_chain)
     results = _check_matrices(named, evaluator, points)
     results += _identity_at_zero(fd, evaluator, points)
+    if station is not None and station.deviation_symbols != fd.deviation_symbols:
+        results.append(_table_error_collapses(station.turntable_chain, station.deviation_symbols))
     matrices = station.matrices() if station is not None else fd.matrices()
     outputs = station.outputs() if station is not None else matrices
     by_name = {s.name: s for s in symbols}
-    invariants = list(fd.fixture.invariants) + (list(station.station.invariants) if station is not None else [])
-    results += [_invariant(inv, matrices, outputs, evaluator, points, by_name) for inv in invariants]
+    invariants = list(fd.fixture.invariants) + (list(station.station.turntable.invariants) +
+                                                list(station.station.invariants) if station is not None else [])
+    results += [_invariant(inv, matrices, outputs, evaluator, points, by_name, station or fd) for inv in invariants]
     path = station.station.path if station is not None else fd.fixture.path
     return Report(str(path), results)
+
+
+def _table_error_collapses(chain: Sequence[Rotation], deviations: Sequence[sp.Symbol]) -> PropertyResult:
+    """Exact: at zero deviations the table's chain (base, then turntable) equals its nominal chain,
+    i.e. the chain `actual * nominal^T` collapses to the empty chain by the chain algebra."""
+    zero = {s: 0 for s in deviations}
+    nominal = [r.subs(zero) for r in chain]
+    error = simplify_chain([r.inverse() for r in reversed(nominal)] + [r.subs(zero) for r in chain])
+    return PropertyResult("turntable error C_N_T (C_N_T at zero)^T collapses to I at zero deviations",
+                          error.is_identity, "proof", "chain algebra" if error.is_identity else f"left: {error}")
 
 
 def _verify_station(sd: StationDerivation, count: int) -> Report:
@@ -339,7 +378,14 @@ def _verify_station(sd: StationDerivation, count: int) -> Report:
 
 
 def _verify_turntable(td: TurntableDerivation, count: int) -> Report:
-    symbols = [TILT, AZIMUTH]
-    points = random_points(symbols, {}, count)
+    symbols = [TILT, AZIMUTH, *td.deviation_symbols]
+    evaluator = _Evaluator(symbols)
+    points = random_points(symbols, _ranges(td), count)
     named = {"C_N_T": (td.simple["C_N_T"], td.turntable.chain)}
-    return Report(str(td.turntable.path), _check_matrices(named, _Evaluator(symbols), points))
+    results = _check_matrices(named, evaluator, points)
+    if td.deviation_symbols:
+        results.append(_table_error_collapses(td.turntable.chain, td.deviation_symbols))
+    matrices = td.matrices()
+    by_name = {s.name: s for s in symbols}
+    results += [_invariant(inv, matrices, matrices, evaluator, points, by_name, td) for inv in td.turntable.invariants]
+    return Report(str(td.turntable.path), results)

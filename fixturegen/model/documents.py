@@ -9,6 +9,7 @@ Every error names the file, line, column and field, and what would be valid.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import re
@@ -63,16 +64,30 @@ class Invariant:
     zero: str | None = None
     at: dict[sp.Symbol, sp.Expr] = field(default_factory=dict)
     location: Location | None = None
+    deviation: str | None = None  # with axis_in and axis: the deviation's first-order rotation axis
+    axis_in: str | None = None
+    axis: tuple[sp.Expr, ...] | None = None
 
 
 @dataclass(frozen=True)
 class Turntable:
+    """A turntable: chain N -> T over `tilt`, `A` and the table's own deviations (axis errors)."""
+
     name: str
     description: str
     chain: tuple[Rotation, ...]
     path: Path
     sources: tuple[Path, ...]
     kind: str = "turntable"
+    deviations: tuple[Deviation, ...] = ()
+    invariants: tuple[Invariant, ...] = ()
+
+    def symbols(self) -> dict[str, sp.Symbol]:
+        """Names an expression in this file may use: `tilt`, `A` and the table's deviations."""
+        return {"tilt": TILT, "A": AZIMUTH, **{d.name: d.symbol for d in self.deviations}}
+
+    def measured(self) -> dict[sp.Symbol, sp.Expr]:
+        return {d.symbol: d.value for d in self.deviations}
 
 
 @dataclass(frozen=True)
@@ -125,9 +140,20 @@ class Station:
     path: Path
     sources: tuple[Path, ...]
     kind: str = "station"
+    base: tuple[Rotation, ...] = ()  # N -> the turntable's base: site-level errors such as the table's level
+    own_deviations: tuple[Deviation, ...] = ()  # the deviations the station file declares
+
+    @property
+    def deviations(self) -> tuple[Deviation, ...]:
+        """Every deviation of the station, in the order of the generated functions' arguments:
+        the turntable's, the station's own, then the fixture's."""
+        return self.turntable.deviations + self.own_deviations + self.fixture.deviations
 
     def symbols(self) -> dict[str, sp.Symbol]:
-        return {"tilt": TILT, "A": AZIMUTH, **self.fixture.symbols()}
+        return {"tilt": TILT, "A": AZIMUTH, "index": INDEX, **{d.name: d.symbol for d in self.deviations}}
+
+    def measured(self) -> dict[sp.Symbol, sp.Expr]:
+        return {d.symbol: d.value for d in self.deviations}
 
     def source_hash(self) -> str:
         return source_hash(self.sources)
@@ -274,7 +300,8 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
         return FixtureError(where, f"{error.instance!r} is not a valid name", schema.get("description", ""))
     if validator == "oneOf":
         return FixtureError(where, "an invariant needs exactly one check",
-                            "give 'matrix' with 'independent_of' or with 'equals', or give 'zero' (with 'at')")
+                            "give 'matrix' with 'independent_of' or with 'equals', or give 'zero' (with 'at'), "
+                            "or 'deviation' with 'axis_in' and 'axis'")
     return FixtureError(where, error.message, schema.get("description", ""))
 
 
@@ -357,6 +384,8 @@ def _check_name(node: _Node, key: str, seen: dict[str, Location], what: str) -> 
 
 
 def _deviations(root: _Node) -> tuple[Deviation, ...]:
+    if "deviations" not in root.data:
+        return ()
     seen: dict[str, Location] = {}
     deviations = []
     node = root.child("deviations")
@@ -425,6 +454,19 @@ def _invariants(root: _Node, symbols: dict[str, sp.Symbol], matrices: tuple[str,
                 outputs = "f_B[i], w_B[i] or " if "C_N_X" in matrices else ""
                 raise FixtureError(item.value_location("zero"), f"{zero!r} is not an output element here",
                                    f"write {outputs}M[i][j] with M one of {', '.join(matrices)}, i, j in 0..2")
+        deviation = item.get("deviation")
+        axis = None
+        if deviation is not None:
+            if deviation not in symbols or deviation in ("index", "tilt", "A"):
+                names = [n for n in symbols if n not in ("index", "tilt", "A")]
+                raise FixtureError(item.value_location("deviation"), f"{deviation!r} is not a deviation here",
+                                   f"deviations here: {', '.join(names) or 'none'}")
+            allowed = ["B", "T"] if "C_T_B" in matrices else ["T"]  # a turntable file has no body frame
+            if item.data["axis_in"] not in allowed:
+                raise FixtureError(item.value_location("axis_in"), f"frame {item.data['axis_in']!r} is not "
+                                   "derived for this file", f"valid here: {', '.join(allowed)}")
+            elements = item.child("axis")
+            axis = tuple(parse_number(elements.data[k], symbols, elements.value_location(k)) for k in range(3))
         at = {}
         if "at" in item.data:
             at_node = item.child("at")
@@ -434,7 +476,7 @@ def _invariants(root: _Node, symbols: dict[str, sp.Symbol], matrices: tuple[str,
                                        f"defined here: {', '.join(sorted(symbols))}")
                 at[symbols[var]] = parse_angle(at_node.data[var], {}, at_node.value_location(var))
         result.append(Invariant(name, str(item.get("description", "")), matrix, independent, equals,
-                                zero, at, item.here()))
+                                zero, at, item.here(), deviation, item.get("axis_in"), axis))
     return tuple(result)
 
 
@@ -442,9 +484,29 @@ FIXTURE_MATRICES = ("C_T_B", "C_B_T", "C_T_X", "C_X_T", "C_B_X", "C_X_B")
 STATION_MATRICES = FIXTURE_MATRICES + ("C_N_T", "C_T_N", "C_N_X", "C_X_N")
 
 
+TURNTABLE_MATRICES = ("C_N_T", "C_T_N")
+
+
 def _load_turntable(root: _Node, path: Path, sources: tuple[Path, ...]) -> Turntable:
-    chain = _chain(root, "chain", {"tilt": TILT, "A": AZIMUTH})
-    return Turntable(root.data["name"], str(root.get("description", "")), chain, path, sources)
+    deviations = _deviations(root)
+    symbols = {"tilt": TILT, "A": AZIMUTH, **{d.name: d.symbol for d in deviations}}
+    chain = _chain(root, "chain", symbols)
+    invariants = _invariants(root, symbols, TURNTABLE_MATRICES)
+    return Turntable(root.data["name"], str(root.get("description", "")), chain, path, sources,
+                     deviations=deviations, invariants=invariants)
+
+
+def _unique_names(*groups: tuple[Deviation, ...]) -> None:
+    """A deviation name means one angle in a station: the turntable's, the station's and the fixture's
+    deviations must have different names."""
+    seen: dict[str, Deviation] = {}
+    for deviations in groups:
+        for deviation in deviations:
+            if deviation.name in seen:
+                first = seen[deviation.name].location
+                raise FixtureError(deviation.location, f"deviation {deviation.name!r} is also defined at {first}",
+                                   "give the turntable's, the station's and the fixture's deviations distinct names")
+            seen[deviation.name] = deviation
 
 
 def _load_fixture(root: _Node, path: Path, sources: tuple[Path, ...]) -> Fixture:
@@ -487,11 +549,14 @@ def _load_station(root: _Node, path: Path, stack: tuple[Path, ...]) -> Station:
     azimuth_node = root.child("azimuth")
     azimuth = _numeric_angle(azimuth_node, "value", "azimuth")
     azimuth_sigma = _numeric_angle(azimuth_node, "sigma", "azimuth sigma")
-    symbols = {"tilt": TILT, "A": AZIMUTH, **fixture.symbols()}
-    invariants = _invariants(root, symbols, STATION_MATRICES)
-    sources = (path,) + turntable.sources + fixture.sources
-    return Station(root.data["name"], str(root.get("description", "")), turntable, fixture, site, azimuth,
-                   azimuth_sigma, invariants, path, sources)
+    own = _deviations(root)
+    _unique_names(turntable.deviations, own, fixture.deviations)
+    base = _chain(root, "base", {d.name: d.symbol for d in own}) if "base" in root.data else ()
+    station = Station(root.data["name"], str(root.get("description", "")), turntable, fixture, site, azimuth,
+                      azimuth_sigma, (), path, (path,) + turntable.sources + fixture.sources, base=base,
+                      own_deviations=own)
+    invariants = _invariants(root, station.symbols(), STATION_MATRICES)
+    return dataclasses.replace(station, invariants=invariants)
 
 
 def _load(path: Path, referenced_from: Location | None, stack: tuple[Path, ...]) -> Document:

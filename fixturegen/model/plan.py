@@ -155,7 +155,7 @@ def _positive(node: Node, key: str, value: float, what: str, example: str) -> fl
 
 def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
     default = Mounting(DEFAULT_MOUNTING, "the station's fixture as measured, INS as designed", station.fixture,
-                       {d.name: float(d.value) for d in station.fixture.deviations}, ())
+                       {d.name: float(d.value) for d in station.deviations}, ())
     found = {DEFAULT_MOUNTING: default}
     if "mountings" not in root.data:
         return found
@@ -170,7 +170,9 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
                                                                       f" ({DEFAULT_MOUNTING!r} is reserved)"),
                                "give every mounting its own name")
         fixture = _reference(item, "fixture", "fixture", ()) if "fixture" in item.data else station.fixture
-        deviations = {d.name: float(d.value) for d in fixture.deviations}
+        # The table's deviations (turntable and station files) stay; the fixture's are the mounting's fixture's.
+        deviations = {d.name: float(d.value) for d in
+                      station.turntable.deviations + station.own_deviations + fixture.deviations}
         declared = ()
         if "deviations" in item.data:
             dev_node = item.child("deviations")

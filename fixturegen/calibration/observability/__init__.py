@@ -73,7 +73,7 @@ class StationFunctions(_StationParameters):
         self.parameter_names = [s.name for s in self.parameter_symbols]
         self.measured = np.array([float(nominal[s]) for s in self.parameter_symbols])
         station = derivation.station
-        self.prior_sigma = np.array([float(d.sigma) for d in station.fixture.deviations] + [float(station.azimuth_sigma)])
+        self.prior_sigma = np.array([float(d.sigma) for d in station.deviations] + [float(station.azimuth_sigma)])
         fixed = {LAT: float(nominal[LAT]), G: float(nominal[G])}
         angular = (derivation.w_B + TILT_RATE * derivation.rate_axes["tilt"]
                    + INDEX_RATE * derivation.rate_axes["index"])
