@@ -203,25 +203,44 @@ def _fewer_negations(temporaries, outputs, constants):
     """Flip the sign of temporaries (t = -value, uses see -t) while that prints fewer negations.
 
     Exact in IEEE arithmetic (negation, `a - b = -(b - a)`, `x*(-t) = -(x*t)`), so the results are
-    the same bits; only the unary minus instructions go."""
-    def negations(temps, outs):
+    the same bits; only the unary minus instructions go. The count is a sum over expressions, and a
+    flip changes only the temporary itself and the expressions that use it: those are recounted, not
+    everything (a flip stays the same set of symbols, so who uses whom is fixed).
+    """
+    def negations(expression):
         counter = ExpressionPrinter(lambda v: "0", constants)
-        for expression in [e for _, e in temps] + outs:
-            counter.print(expression)
+        counter.print(expression)
         return counter.ops.neg
 
-    best = negations(temporaries, outputs)
+    temps, outs = list(temporaries), list(outputs)
+    temp_counts = [negations(e) for _, e in temps]
+    out_counts = [negations(e) for e in outs]
+    temp_users, out_users = {}, {}
+    for i, (_, expression) in enumerate(temps):
+        for symbol in expression.free_symbols:
+            temp_users.setdefault(symbol, []).append(i)
+    for i, expression in enumerate(outs):
+        for symbol in expression.free_symbols:
+            out_users.setdefault(symbol, []).append(i)
+    best = sum(temp_counts) + sum(out_counts)
     improved = True
     while improved and best:
         improved = False
-        for symbol, _ in temporaries:
+        for k, (symbol, _) in enumerate(temporaries):
             flip = {symbol: -symbol}
-            temps = [(s, -e if s == symbol else e.xreplace(flip)) for s, e in temporaries]
-            outs = [e.xreplace(flip) for e in outputs]
-            count = negations(temps, outs)
+            new_temps = {k: -temps[k][1], **{i: temps[i][1].xreplace(flip) for i in temp_users.get(symbol, ())}}
+            new_outs = {i: outs[i].xreplace(flip) for i in out_users.get(symbol, ())}
+            counts_t = {i: negations(e) for i, e in new_temps.items()}
+            counts_o = {i: negations(e) for i, e in new_outs.items()}
+            count = (best - sum(temp_counts[i] for i in counts_t) + sum(counts_t.values())
+                     - sum(out_counts[i] for i in counts_o) + sum(counts_o.values()))
             if count < best:
-                temporaries, outputs, best, improved = temps, outs, count, True
-    return temporaries, outputs
+                for i, e in new_temps.items():
+                    temps[i], temp_counts[i] = (temps[i][0], e), counts_t[i]
+                for i, e in new_outs.items():
+                    outs[i], out_counts[i] = e, counts_o[i]
+                best, improved = count, True
+    return temps, outs
 
 
 def _late(temporaries, late):

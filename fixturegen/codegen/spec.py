@@ -156,6 +156,44 @@ def chain_rate_axes(simple: SimpleChain, variable: sp.Symbol) -> sp.Matrix:
     return sp.Matrix(simple.permutation) * omega
 
 
+#: Chains of more factors than this are generated from straight-line forms (Bindings) in every function,
+#: and their Jacobian from the chain's structure (deviation_axes) rather than by differentiating the
+#: closed form: lowering and differentiating a closed form walks its ~3^n-node tree (41 s at 12
+#: rotations). The shipped stations stay below it, so their generated code is the same as before.
+STRUCTURED_FACTORS = 8
+
+
+def matrix_bound(simple: SimpleChain, bindings: Bindings | None = None) -> sp.Matrix:
+    """The chain's matrix, column by column (`C e_i`): named in `bindings` when given, else closed."""
+    columns = []
+    for i in range(3):
+        unit = sp.zeros(3, 1)
+        unit[i] = 1
+        columns.append(rotate_bound(simple, unit, bindings) if bindings is not None else rotate(simple, unit))
+    return sp.Matrix.hstack(*columns)
+
+
+def deviation_axes(simple: SimpleChain, deviations, bindings: Bindings | None = None) -> list[sp.Matrix]:
+    """psi_j = sum_k (d theta_k / d delta_j) a_k with a_k = P R_n ... R_{k+1} e_k, for each deviation.
+
+    `R_k' = -[e_k x] R_k` gives dC/d theta_k = -[a_k x] C, so d(C v)/d delta_j = (C v) x psi_j: the
+    Jacobian of f_B and w_B as cross products, over rotations of unit vectors (named in `bindings`
+    when given, the closed form otherwise), at any deviations."""
+    axes = [sp.zeros(3, 1) for _ in deviations]
+    for k, rotation in enumerate(simple.rotations):
+        weights = [sp.diff(rotation.angle, d) for d in deviations]
+        if not any(w != 0 for w in weights):
+            continue
+        unit = sp.zeros(3, 1)
+        unit[AXES.index(rotation.axis)] = 1
+        later = SimpleChain(simple.rotations[k + 1:], simple.permutation)
+        axis = rotate_bound(later, unit, bindings) if bindings is not None else rotate(later, unit)
+        for j, weight in enumerate(weights):
+            if weight != 0:
+                axes[j] += weight * axis
+    return axes
+
+
 def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
     """The functions every station gets, in the order they are generated and documented."""
     deviations = sd.deviation_symbols
@@ -181,19 +219,32 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
     f_bound = -G * rotate_bound(simple, sp.Matrix([0, 0, 1]), bindings)
     w_bound = rotate_bound(simple, sp.Matrix([OMEGA_SYMBOL * sp.cos(LAT), 0, -OMEGA_SYMBOL * sp.sin(LAT)]),
                            bindings)
-    correction = sd.fixture.simple["C_B_X"].matrix()
-    dcm = simple.matrix()
+    long_chain = len(simple.rotations) > STRUCTURED_FACTORS
+    correction_simple = sd.fixture.simple["C_B_X"]
+    correction = matrix_bound(correction_simple) if long_chain else correction_simple.matrix()
+    dcm = matrix_bound(simple) if long_chain else simple.matrix()
     u_tilt = chain_rate_axes(simple, TILT)
     u_index = chain_rate_axes(simple, INDEX)
+    # Straight-line forms of long chains (STRUCTURED_FACTORS): (bindings, flattened outputs) per function.
+    straight = {}
+    if long_chain:
+        for name, make in (("correction", lambda b: [matrix_bound(correction_simple, b)]),
+                           ("dcm", lambda b: [matrix_bound(simple, b)]),
+                           ("rate_axes", lambda b: deviation_axes(simple, [TILT, INDEX], b))):
+            bindings_of = Bindings()
+            parts = make(bindings_of)
+            straight[name] = (tuple(bindings_of.items), tuple(e for part in parts for e in part))
 
     earth_rate = ((OMEGA_SYMBOL, OMEGA),)
     f_doc = "specific force sensed at rest in the body frame X: -C_N^X [0, 0, g]"
     w_doc = "earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat]"
     functions = [
         FunctionSpec("correction", "Correction matrix C_B^X of the fixture (identity at zero deviations).",
-                     dev, (_output("C_B_X", correction, "1", "correction DCM C_B^X, row-major"),)),
+                     dev, (_output("C_B_X", correction, "1", "correction DCM C_B^X, row-major"),),
+                     (), *straight.get("correction", ())),
         FunctionSpec("dcm", "Full DCM C_N^X from navigation frame N (NED) to the actual body frame X.",
-                     (tilt, index, azimuth) + dev, (_output("C_N_X", dcm, "1", "DCM C_N^X, row-major"),)),
+                     (tilt, index, azimuth) + dev, (_output("C_N_X", dcm, "1", "DCM C_N^X, row-major"),),
+                     (), *straight.get("dcm", ())),
         FunctionSpec("reference", "Reference values of a static test: specific force and earth rate in X.",
                      (tilt, index, azimuth, lat, g) + dev,
                      (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc)),
@@ -202,11 +253,26 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
                      "rate about each table axis; the gyros sense w_B + rate * u_axis.",
                      (tilt, index) + dev,
                      (_output("u_tilt", u_tilt, "rad/s per rad/s", "body rate per unit tilt-axis rate"),
-                      _output("u_index", u_index, "rad/s per rad/s", "body rate per unit index-axis rate"))),
+                      _output("u_index", u_index, "rad/s per rad/s", "body rate per unit index-axis rate")),
+                     (), *straight.get("rate_axes", ())),
     ]
-    if deviations:
+    if deviations and long_chain:
+        jac_f = sp.Matrix.hstack(*[f_B.cross(psi) for psi in deviation_axes(simple, deviations)])
+        jac_w = sp.Matrix.hstack(*[w_B.cross(psi) for psi in deviation_axes(simple, deviations)])
+        jacobian_bindings = Bindings()
+        f_jb = -G * rotate_bound(simple, sp.Matrix([0, 0, 1]), jacobian_bindings)
+        w_jb = rotate_bound(simple, sp.Matrix([OMEGA_SYMBOL * sp.cos(LAT), 0, -OMEGA_SYMBOL * sp.sin(LAT)]),
+                            jacobian_bindings)
+        f_jb, w_jb = (sp.Matrix([jacobian_bindings.bind(e) for e in v]) for v in (f_jb, w_jb))
+        axes = deviation_axes(simple, deviations, jacobian_bindings)
+        structured = (tuple(f_jb) + tuple(w_jb) + tuple(sp.Matrix.hstack(*[f_jb.cross(a) for a in axes]))
+                      + tuple(sp.Matrix.hstack(*[w_jb.cross(a) for a in axes])))
+        extra = (tuple(jacobian_bindings.items), structured)
+    elif deviations:
         jac_f = f_B.jacobian(sp.Matrix(deviations))
         jac_w = w_B.jacobian(sp.Matrix(deviations))
+        extra = ()
+    if deviations:
         functions.append(FunctionSpec(
             "reference_jacobian", "Reference values and their Jacobian with respect to the deviations "
             "(one CSE over values and derivatives).",
@@ -214,5 +280,5 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
             (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc),
              _output("df_B_ddev", jac_f, "m/s^2/rad", "d f_B / d deviations, row-major 3 x n"),
              _output("dw_B_ddev", jac_w, "rad/s/rad", "d w_B / d deviations, row-major 3 x n")),
-            earth_rate, split_offset_angles=False))
+            earth_rate, *extra, split_offset_angles=False))
     return functions
