@@ -1,6 +1,6 @@
 """Derivation and verification speed, and closed-form size, against plain SymPy in the same run.
 
-    python benchmarks/bench_derive.py [--repeat 5] [--timeout 60] [--max-n 12]
+    python benchmarks/bench_derive.py [--repeat 5] [--timeout 60] [--max-n 12] [--station-n 2:24]
 
 1. Every shipped station: load + derive + verify (100 points, 50 digits), median of --repeat runs.
 2. A synthetic fixture file of N = 2..12 rotations about x, y, z in turn, each by a nominal angle plus its
@@ -11,6 +11,13 @@
      process, stopped after --timeout seconds), then CSE;
    * `sympy.physics.vector`: the same chain as successive `orient_axis` frames, then `dcm`.
    Reported: median times, ratios to fixturegen, and operation counts after CSE (`count_ops`).
+3. A synthetic station of N = 2..24 rotations (`--station-n`): the index rotation and N - 1 constant ones,
+   one deviation each, on the shipped two-axis table. For each N, in this run, what the commands do:
+   `eval` (load, derive, the matrices and references factor by factor), `metrics` (the report of
+   `fixturegen metrics`), `verify` (100 points) and `generate` (render every file in memory), median wall
+   and CPU time. Baselines, each in a child process stopped after --timeout seconds: `eval` as a competent
+   engineer would write it on the closed forms, by `sympy.lambdify(cse=True)` (compile + one call), and as
+   fixturegen did before, by `.subs(values).evalf()`.
 Every closed form is checked against the others numerically before it is timed.
 """
 
@@ -127,12 +134,138 @@ def agree(a: sp.Matrix, b: sp.Matrix, symbols, rng) -> float:
     return worst
 
 
+NOMINALS_STATION_DEG = [90, -30, 60, 90, 15, -45, 120, 90, 30, -60, 75, 45] * 2
+
+
+def synthetic_station_files(n: int, folder: Path) -> Path:
+    """A station of n fixture rotations (`index + delta1`, then constants + delta_k) on two_axis.yaml."""
+    lines = ["kind: fixture", f"name: chain{n}", "chain:", "  - z: index + delta1"]
+    lines += [f"  - {'xyz'[k % 3]}: {NOMINALS_STATION_DEG[k - 1]} deg + delta{k + 1}" for k in range(1, n)]
+    lines.append("deviations:")
+    for k in range(n):
+        lines += [f"  - name: delta{k + 1}", "    value: 20 arcsec", "    sigma: 2 arcsec",
+                  "    sign_convention: positive about the rotation's own axis"]
+    (folder / f"chain{n}.yaml").write_text("\n".join(lines) + "\n")
+    station = folder / f"station{n}.yaml"
+    station.write_text(f"kind: station\nname: chain{n}\nturntable: {ROOT / 'fixtures/turntables/two_axis.yaml'}\n"
+                       f"fixture: chain{n}.yaml\nsite: {{name: lab, latitude: 35.7 deg, height: 1200 m}}\n"
+                       "azimuth: {value: 12.5 deg, sigma: 5 arcsec}\n")
+    return station
+
+
+def timed(func, repeat: int) -> tuple[float, float]:
+    """(median wall, median CPU) seconds of `repeat` runs."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        wall, cpu = time.perf_counter(), time.process_time()
+        func()
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    return statistics.median(walls), statistics.median(cpus)
+
+
+def _eval_inputs(sd):
+    from fixturegen.symbols import INDEX, TILT
+
+    values = sd.nominal_values()
+    values.update({TILT: sp.Rational(3, 10), INDEX: sp.Rational(-7, 10)})
+    return values
+
+
+def eval_command(path: Path) -> np.ndarray:
+    """What `fixturegen eval` computes: load, derive, every matrix factor by factor, f_B and w_B."""
+    from fixturegen.chain import chain_value
+
+    sd = derive(load(path))
+    values = _eval_inputs(sd)
+    for name in ("C_T_B", "C_T_X", "C_B_X"):
+        chain_value(sd.fixture.simple[name], values)
+    return chain_value(sd.simple["C_N_X"], values)
+
+
+def _baseline_worker(path, how, queue):
+    sd = derive(load(path))
+    values = _eval_inputs(sd)
+    start = time.perf_counter()
+    matrices = [sd.fixture.C_T_B, sd.fixture.C_T_X, sd.fixture.C_B_X, sd.C_N_X]
+    if how == "lambdify":
+        symbols = sorted(values, key=str)
+        results = [np.array(sp.lambdify(symbols, m, modules="numpy", cse=True)(*[float(values[s]) for s in symbols]))
+                   for m in matrices]
+    else:
+        results = [np.array(m.subs(values).evalf(20), dtype=float) for m in matrices]
+    queue.put((time.perf_counter() - start, results[-1].tolist()))
+
+
+def baseline_eval(path: Path, how: str, timeout: float):
+    """(seconds, C_N_X) of evaluating the closed forms, or None when it did not finish in `timeout`."""
+    queue = mp.get_context("fork").Queue()
+    process = mp.get_context("fork").Process(target=_baseline_worker, args=(path, how, queue))
+    process.start()
+    process.join(timeout)
+    if process.is_alive():
+        process.terminate()
+        process.join()
+        return None
+    elapsed, matrix = queue.get()
+    return elapsed, np.array(matrix)
+
+
+def long_chains(args) -> None:
+    import argparse as _argparse
+
+    from fixturegen.codegen import render_station
+    from fixturegen.metrics_report import metrics_command
+
+    lo, hi = (int(v) for v in args.station_n.split(":"))
+    print(f"\n## Station of N rotations, one deviation each: commands in process (median of {args.repeat}; "
+          f"baselines once, stopped after {args.timeout:g} s)\n")
+    print("| N | eval wall (s) | eval CPU (s) | lambdify closed form (s) | ratio | .subs().evalf() (s) | ratio | "
+          "metrics wall / CPU (s) | verify wall / CPU (s) | generate wall / CPU (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    folder = Path(tempfile.mkdtemp(prefix="fixturegen-bench-station-"))
+    quiet = _argparse.Namespace(path=None, sweep=None, steps=201, plot=None, json=True)
+    for n in range(lo, hi + 1):
+        path = synthetic_station_files(n, folder)
+        ours = eval_command(path)
+        t_eval = timed(lambda: eval_command(path), args.repeat)
+        columns = []
+        for how in ("lambdify", "subs"):
+            found = baseline_eval(path, how, args.timeout)
+            if found is None:
+                columns.append(f"> {args.timeout:g} | > {args.timeout / t_eval[0]:.0f}x")
+            else:
+                assert np.abs(found[1] - ours).max() < 1e-12
+                columns.append(f"{found[0]:.3f} | {found[0] / t_eval[0]:.1f}x")
+
+        def metrics():
+            import contextlib
+            import io
+
+            document = load(path)
+            quiet.path = path
+            with contextlib.redirect_stdout(io.StringIO()):
+                metrics_command(document, derive(document), quiet)
+
+        t_metrics = timed(metrics, args.repeat)
+        t_verify = timed(lambda: verify(derive(load(path))), args.repeat)
+        t_generate = timed(lambda: render_station(derive(load(path))), 1)
+        print(f"| {n} | {t_eval[0]:.3f} | {t_eval[1]:.3f} | {columns[0]} | {columns[1]} | "
+              f"{t_metrics[0]:.2f} / {t_metrics[1]:.2f} | {t_verify[0]:.2f} / {t_verify[1]:.2f} | "
+              f"{t_generate[0]:.2f} / {t_generate[1]:.2f} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--timeout", type=float, default=60.0, help="seconds allowed to each simplify run")
     parser.add_argument("--max-n", type=int, default=12)
+    parser.add_argument("--station-n", default="2:24", help="FROM:TO rotations of the station benchmark")
+    parser.add_argument("--only-stations", action="store_true", help="run only the station benchmark (3.)")
     args = parser.parse_args()
+    if args.only_stations:
+        long_chains(args)
+        return
 
     print("## Shipped stations: load + derive + verify (100 points, 50 digits)\n")
     print("| station | first run (s) | median of %d (s) | properties |" % args.repeat)
@@ -172,6 +305,7 @@ def main() -> None:
             simp_cols = f"{t_simp:.2f} | {t_simp / t_ours:.0f}x | {ops_ours} | {ops_simp} "
         print(f"| {n} | {t_file:.3f} | {t_ours * 1e3:.2f} | {t_vector * 1e3:.2f} | {t_vector / t_ours:.1f}x | {simp_cols}| "
               f"{ops_vector} |", flush=True)
+    long_chains(args)
 
 
 if __name__ == "__main__":
