@@ -98,17 +98,25 @@ def _simplify_worker(n, queue):
     queue.put((elapsed, ops_after_cse(simplified), sp.srepr(simplified)))
 
 
-def simplify_with_timeout(n: int, timeout: float):
-    """(seconds, ops after CSE, matrix) of product + simplify, or None when it did not finish."""
+def run_with_timeout(worker, args: tuple, timeout: float):
+    """What `worker(*args, queue)` puts on its queue, run in a child process; None after `timeout` s."""
     queue = mp.get_context("fork").Queue()
-    process = mp.get_context("fork").Process(target=_simplify_worker, args=(n, queue))
+    process = mp.get_context("fork").Process(target=worker, args=(*args, queue))
     process.start()
     process.join(timeout)
     if process.is_alive():
         process.terminate()
         process.join()
         return None
-    elapsed, ops, text = queue.get()
+    return queue.get()
+
+
+def simplify_with_timeout(n: int, timeout: float):
+    """(seconds, ops after CSE, matrix) of product + simplify, or None when it did not finish."""
+    found = run_with_timeout(_simplify_worker, (n,), timeout)
+    if found is None:
+        return None
+    elapsed, ops, text = found
     return elapsed, ops, sp.sympify(text)
 
 
@@ -199,16 +207,8 @@ def _baseline_worker(path, how, queue):
 
 def baseline_eval(path: Path, how: str, timeout: float):
     """(seconds, C_N_X) of evaluating the closed forms, or None when it did not finish in `timeout`."""
-    queue = mp.get_context("fork").Queue()
-    process = mp.get_context("fork").Process(target=_baseline_worker, args=(path, how, queue))
-    process.start()
-    process.join(timeout)
-    if process.is_alive():
-        process.terminate()
-        process.join()
-        return None
-    elapsed, matrix = queue.get()
-    return elapsed, np.array(matrix)
+    found = run_with_timeout(_baseline_worker, (path, how), timeout)
+    return None if found is None else (found[0], np.array(found[1]))
 
 
 def long_chains(args) -> None:

@@ -69,8 +69,15 @@ class Invariant:
     axis: tuple[sp.Expr, ...] | None = None
 
 
+class _Measured:
+    """The measured values of a document's `deviations`, by symbol."""
+
+    def measured(self) -> dict[sp.Symbol, sp.Expr]:
+        return {d.symbol: d.value for d in self.deviations}
+
+
 @dataclass(frozen=True)
-class Turntable:
+class Turntable(_Measured):
     """A turntable: chain N -> T over `tilt`, `A` and the table's own deviations (axis errors)."""
 
     name: str
@@ -86,12 +93,9 @@ class Turntable:
         """Names an expression in this file may use: `tilt`, `A` and the table's deviations."""
         return {"tilt": TILT, "A": AZIMUTH, **{d.name: d.symbol for d in self.deviations}}
 
-    def measured(self) -> dict[sp.Symbol, sp.Expr]:
-        return {d.symbol: d.value for d in self.deviations}
-
 
 @dataclass(frozen=True)
-class Fixture:
+class Fixture(_Measured):
     name: str
     description: str
     chain: tuple[Rotation, ...]
@@ -105,9 +109,6 @@ class Fixture:
     def symbols(self) -> dict[str, sp.Symbol]:
         """Names an expression in this file may use: `index` and the deviations."""
         return {"index": INDEX, **{d.name: d.symbol for d in self.deviations}}
-
-    def measured(self) -> dict[sp.Symbol, sp.Expr]:
-        return {d.symbol: d.value for d in self.deviations}
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,7 @@ class Site:
 
 
 @dataclass(frozen=True)
-class Station:
+class Station(_Measured):
     name: str
     description: str
     turntable: Turntable
@@ -151,9 +152,6 @@ class Station:
 
     def symbols(self) -> dict[str, sp.Symbol]:
         return {"tilt": TILT, "A": AZIMUTH, "index": INDEX, **{d.name: d.symbol for d in self.deviations}}
-
-    def measured(self) -> dict[sp.Symbol, sp.Expr]:
-        return {d.symbol: d.value for d in self.deviations}
 
     def source_hash(self) -> str:
         return source_hash(self.sources)
