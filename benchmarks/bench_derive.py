@@ -173,7 +173,7 @@ def timed(func, repeat: int) -> tuple[float, float]:
 
 
 def _eval_inputs(sd):
-    from fixturegen.symbols import INDEX, TILT
+    from fixturegen.model.symbols import INDEX, TILT
 
     values = sd.nominal_values()
     values.update({TILT: sp.Rational(3, 10), INDEX: sp.Rational(-7, 10)})
@@ -182,7 +182,7 @@ def _eval_inputs(sd):
 
 def eval_command(path: Path) -> np.ndarray:
     """What `fixturegen eval` computes: load, derive, every matrix factor by factor, f_B and w_B."""
-    from fixturegen.chain import chain_value
+    from fixturegen.derivation.chain import chain_value
 
     sd = derive(load(path))
     values = _eval_inputs(sd)
@@ -215,7 +215,7 @@ def long_chains(args) -> None:
     import argparse as _argparse
 
     from fixturegen.codegen import render_station
-    from fixturegen.metrics_report import metrics_command
+    from fixturegen.derivation.metrics_report import metrics_command
 
     lo, hi = (int(v) for v in args.station_n.split(":"))
     print(f"\n## Station of N rotations, one deviation each: commands in process (median of {args.repeat}; "

@@ -12,8 +12,8 @@ import pytest
 
 from conftest import FIXTURES, write
 from fixturegen.codegen import render_station
-from fixturegen.derive import derive_station
-from fixturegen.model import load_station
+from fixturegen.derivation.derive import derive_station
+from fixturegen.model.documents import load_station
 
 NOMINALS_DEG = [0, 90, -30, 60, 90, 15, -45, 120, 90, 30, -60, 75]  # the first is the index rotation
 AXES = "zxyzxyzxyzxy"

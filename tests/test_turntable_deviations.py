@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from conftest import FIXTURES, ROOT, write
-from fixturegen.calibrate import CalibrationModel
+from fixturegen.calibration.estimator import CalibrationModel
 from fixturegen.errors import FixtureError
-from fixturegen.identifiability import analyse, bins_from_segments, estimate_jointly
-from fixturegen.model import load
+from fixturegen.calibration.observability import analyse, bins_from_segments, estimate_jointly
+from fixturegen.model.documents import load
 from fixturegen.units import ARCSEC, DEG
 
 from .synthetic import INDUSTRIAL_NOISE, plan_for, simulate_segments, station_functions, typical_truth

@@ -26,7 +26,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import sympy as sp
 
-from ..attitude import elementary_from
+from ..attitude import elementary_from, elementary_numeric
 from ..model.rotation import Rotation, elementary
 
 AXES = ("x", "y", "z")

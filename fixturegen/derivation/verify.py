@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 import mpmath
 import sympy as sp
 
-from .chain import Rotation, SimpleChain, elementary, simplify_chain
+from .chain import Rotation, SimpleChain, elementary, rotate_rows, simplify_chain
 from .derive import FixtureDerivation, StationDerivation, TurntableDerivation
 from ..model.documents import Invariant
 from ..model.symbols import AZIMUTH, G, INDEX, LAT, TILT
@@ -55,20 +55,6 @@ class PropertyResult:
 
 # --- numeric helpers (mpmath scalars, plain lists: fast and independent of sympy matrices) -------
 
-_OTHER_ROWS = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
-
-
-def _rotate_rows(axis: str, angle, m: list) -> list:
-    """R_axis(angle) * m, touching only the two rows the rotation mixes (a plain product wastes
-    most of its time multiplying by 0 and 1 at 50 digits)."""
-    c, s = mpmath.cos(angle), mpmath.sin(angle)
-    i, j = _OTHER_ROWS[axis]
-    out = list(m)
-    out[i] = [c * a + s * b for a, b in zip(m[i], m[j])]
-    out[j] = [c * b - s * a for a, b in zip(m[i], m[j])]
-    return out
-
-
 class _Evaluator:
     """50-digit evaluation of closed forms and, independently, of chains factor by factor."""
 
@@ -98,7 +84,9 @@ class _Evaluator:
     def chain(self, chain: Sequence[Rotation], point: Sequence) -> list:
         result = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
         for rotation in chain:
-            result = _rotate_rows(rotation.axis, self.compile(rotation.angle)(*point), result)
+            # Two rows per factor (chain.rotate_rows): a plain product wastes most of its time on 0 and 1.
+            angle = self.compile(rotation.angle)(*point)
+            result = rotate_rows(rotation.axis, mpmath.cos(angle), mpmath.sin(angle), result)
         return result
 
 
