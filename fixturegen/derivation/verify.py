@@ -61,6 +61,7 @@ class _Evaluator:
     def __init__(self, symbols: Sequence[sp.Symbol]):
         self.symbols = list(symbols)
         self._cache: dict[int, Callable] = {}
+        self._trig_point, self._trig = None, {}
 
     def compile(self, expr) -> Callable:
         key = id(expr)
@@ -81,12 +82,21 @@ class _Evaluator:
         p = simple.permutation
         return [[sum(p[i][k] * m[k][j] for k in range(3) if p[i][k]) for j in range(3)] for i in range(3)]
 
+    def cos_sin(self, angle: sp.Expr, point: Sequence) -> tuple:
+        """cos and sin of an angle at a point, once per point: the file's chains share their factors
+        (C_T_X and C_N_X, nominal and correction), and the trig is most of a 50-digit product's time."""
+        if self._trig_point is not point:
+            self._trig_point, self._trig = point, {}
+        key = id(angle)
+        if key not in self._trig:
+            self._trig[key] = mpmath.cos_sin(self.compile(angle)(*point))
+        return self._trig[key]
+
     def chain(self, chain: Sequence[Rotation], point: Sequence) -> list:
         result = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
         for rotation in chain:
             # Two rows per factor (chain.rotate_rows): a plain product wastes most of its time on 0 and 1.
-            angle = self.compile(rotation.angle)(*point)
-            result = rotate_rows(rotation.axis, mpmath.cos(angle), mpmath.sin(angle), result)
+            result = rotate_rows(rotation.axis, *self.cos_sin(rotation.angle, point), result)
         return result
 
 
