@@ -133,6 +133,8 @@ EXAMPLES = {
                   "plans/paper_special45.yaml", "plans/standard_special45.yaml",
                   "plans/two_mountings_special45.yaml", "truth/paper_special45.yaml",
                   "truth/two_mountings_special45.yaml"),
+    "flat_nonorthogonal": ("turntables/two_axis_nonorthogonal.yaml", "fixtures/flat.yaml",
+                           "stations/flat_nonorthogonal.yaml"),
 }
 EXAMPLE_CHOICES = (*EXAMPLES, "all")
 

@@ -136,3 +136,16 @@ def test_joint_estimation_recovers_the_table_deviations():
     error = (joint.parameters - true_parameters) / joint.parameter_sigma
     assert np.all(np.abs(error) < 4), error
     assert joint.parameter_sigma[0] < 0.5 * joint.prior_sigma[0]  # nonorth from the data, not the prior
+
+
+def test_eval_and_metrics_of_a_turntable_file(run_cli):
+    status, out, err = run_cli("eval", TABLE, "--set", "tilt=30deg", "--set", "A=10deg", "--json")
+    assert status == 0, err
+    expected = passive("y", 12 * ARCSEC) @ passive("x", 30 * DEG) @ passive("z", 10 * DEG)
+    assert np.abs(np.array(json.loads(out)["C_N_T"]) - expected).max() < 1e-15
+    status, _, err = run_cli("eval", TABLE, "--set", "tilt=30deg")
+    assert status == 2 and "test variable(s) A not set" in err
+    status, out, err = run_cli("metrics", TABLE, "--json")
+    assert status == 0 and json.loads(out)["axes"] == {"nonorth": {"T": [0.0, 1.0, 0.0]}}, err
+    status, _, err = run_cli("metrics", TABLE, "--sweep", "nonorth=-1arcmin:1arcmin")
+    assert status == 2 and "a turntable file has no correction to sweep" in err

@@ -224,7 +224,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("init", help="write a new workspace: fixturegen.toml, example fixtures, README, CI example")
     p.add_argument("dir", type=Path, metavar="DIR", help="a new or empty folder")
-    p.add_argument("--example", choices=["flat", "special45", "all"], default="all",
+    p.add_argument("--example", choices=["flat", "special45", "flat_nonorthogonal", "all"], default="all",
                    help="which shipped example station(s) to start from (default all)")
     p.set_defaults(func=cmd_init)
 

@@ -201,8 +201,10 @@ def chain_value(simple: SimpleChain, values: dict, digits: int = 30) -> np.ndarr
     with mpmath.workdps(digits):
         m = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
         for rotation in simple.rotations:
-            angle = mpmath.mpf(sp.N(sp.sympify(rotation.angle).xreplace(values), digits))
-            m = rotate_rows(rotation.axis, mpmath.cos(angle), mpmath.sin(angle), m)
+            # sympy's cos and sin of the exact angle: cos(pi/2) is 0, not 1e-31.
+            angle = sp.sympify(rotation.angle).xreplace(values)
+            c, s = (mpmath.mpf(sp.N(f(angle), digits)) for f in (sp.cos, sp.sin))
+            m = rotate_rows(rotation.axis, c, s, m)
         p = simple.permutation
         return np.array([[float(sum(p[i][k] * m[k][j] for k in range(3))) for j in range(3)] for i in range(3)])
 

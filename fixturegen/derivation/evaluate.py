@@ -86,6 +86,8 @@ def evaluate(document, inputs: Mapping[str, object] | None = None, derivation=No
     fixture = station.fixture if station else document
     if station:
         symbols, values, required = station.symbols(), derivation.nominal_values(), ["tilt", "index"]
+    elif document.kind == "turntable":  # C_N_T alone: the azimuth is the station's, so it is given too
+        symbols, values, required = document.symbols(), document.measured(), ["tilt", "A"]
     else:
         symbols, values, required = fixture.symbols(), fixture.measured(), ["index"]
     texts = list(sets or [])
@@ -108,6 +110,9 @@ def evaluate(document, inputs: Mapping[str, object] | None = None, derivation=No
     fd = derivation.fixture if station else derivation
     out = {"file": str(label if label is not None else document.path),
            "inputs_rad": {s.name: float(v) for s, v in values.items() if isinstance(s, sp.Symbol)}}
+    if document.kind == "turntable":
+        out["C_N_T"] = _floats(chain_value(derivation.simple["C_N_T"], values))
+        return out
     # Factor by factor (chain.chain_value): substituting into a long closed form walks ~3^n nodes.
     for name in ("C_T_B", "C_T_X", "C_B_X"):
         out[name] = _floats(chain_value(fd.simple[name], values))

@@ -87,7 +87,26 @@ def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
         plt.close(fig)
 
 
+def turntable_metrics(document, derivation, args) -> int:
+    """A turntable file: the first-order axis of each of its deviations in T (its error rotation)."""
+    axes = {name: _numbers(by["T"]) for name, by in deviation_axes(derivation).items()}
+    if args.json:
+        print(json.dumps({"file": str(args.path), "axes": {name: {"T": v} for name, v in axes.items()}}, indent=1))
+        return 0
+    print(f"{args.path}: turntable; first-order rotation axis of each deviation (rad/rad) in the table frame T:")
+    for name, vector in axes.items():
+        print(f"    {name:>8}: T [{', '.join(_text(v) for v in vector)}]")
+    if not axes:
+        print("    (no deviations)")
+    return 0
+
+
 def metrics_command(document, derivation, args) -> int:
+    if document.kind == "turntable":
+        if args.sweep or args.plot:
+            raise FixtureError(Location("--sweep"), "a turntable file has no correction to sweep",
+                               "give a fixture or station file")
+        return turntable_metrics(document, derivation, args)
     station = document if document.kind == "station" else None
     fd = derivation.fixture if station else derivation
     fixture = fd.fixture
