@@ -15,6 +15,7 @@ import sympy as sp
 from conftest import FIXTURES, STATIONS, write
 from fixturegen.errors import FixtureError, Location
 from fixturegen.model.expr import MAX_DEPTH, MAX_DIGITS, MAX_EXPONENT, MAX_LENGTH, MAX_POWER, parse_angle
+from fixturegen.calibration.simulate import load_truth
 from fixturegen.model.plan import load_plan
 
 HERE = Location("f.yaml", 4, 8, "chain[0].z")
@@ -109,6 +110,11 @@ def test_every_file_kind_takes_the_same_angle_syntax(run_cli, tmp_path):
     assert loaded.test(2).tilt == pytest.approx(math.pi / 2, rel=1e-15)
     assert loaded.test(2).index == pytest.approx(float(degrees(12, 30)), rel=1e-15)
     assert np.allclose(loaded.mounting("turned").rotation, [[-1, 0, 0], [0, -1, 0], [0, 0, 1]], rtol=0, atol=1e-15)
+    truth = (FIXTURES / "truth" / "paper_special45.yaml").read_text()
+    assert "alpha2: -0.268 deg" in truth
+    truth = truth.replace("alpha2: -0.268 deg", "alpha2: \u22120°16'4.8\"")  # -0.268 deg = -16 arcmin 4.8 arcsec
+    loaded_truth = load_truth(write(tmp_path / "truth.yaml", truth))
+    assert loaded_truth.deviations["alpha2"] == pytest.approx(-0.268 * math.pi / 180, rel=1e-15)
 
 
 # --- expression limits: hostile input ends in exit 2 at once ---------------------------------------
