@@ -64,7 +64,7 @@ def _numbers(vector: sp.Matrix) -> list:
     return [float(v) if v.is_number else sp.sstr(v) for v in vector]
 
 
-def _variables(fd: FixtureDerivation) -> list[sp.Symbol]:
+def correction_variables(fd: FixtureDerivation) -> list[sp.Symbol]:
     """Symbols of the correction besides the deviations: `index` when a deviation precedes the index turn."""
     found = set().union(*(sp.sympify(r.angle).free_symbols for r in fd.simple["C_B_X"].rotations))
     return sorted(found - set(fd.deviation_symbols), key=str)
@@ -87,7 +87,7 @@ def first_order(fd: FixtureDerivation, samples: int = 2000, seed: int = 1, corne
     jacobian = sp.Matrix.hstack(*[axes[s] for s in symbols]) if symbols else sp.zeros(3, 0)
     if not symbols:
         return FirstOrder(symbols, jacobian, 0.0, 0.0)
-    variables = _variables(fd)
+    variables = correction_variables(fd)
     exact = ChainFunction(fd.simple["C_B_X"], symbols + variables)
     j = sp.lambdify(variables, jacobian, modules="numpy")
     rng = np.random.default_rng(seed)

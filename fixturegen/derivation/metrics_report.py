@@ -14,7 +14,7 @@ from .chain import ChainFunction, chain_value
 from .derive import OMEGA
 from ..errors import FixtureError, Location
 from ..model.expr import parse_angle
-from .metrics import (_variables, deviation_axes, first_order, inf_norm, matrix_metrics, rotation_angle,
+from .metrics import (correction_variables, deviation_axes, first_order, inf_norm, matrix_metrics, rotation_angle,
                       sensitivities, trace)
 from ..units import ARCSEC, DEG
 from .verify import SYMBOLIC_FACTORS
@@ -39,7 +39,7 @@ def parse_sweep(text: str, names: dict[str, sp.Symbol]) -> tuple[sp.Symbol, floa
 def sweep(fd, symbol: sp.Symbol, lo: float, hi: float, steps: int) -> dict:
     """Metrics of C_B^X along one deviation, the others held at zero (their isolated effect); other
     symbols of the correction (`index`, when a deviation precedes the index turn) at zero too."""
-    symbols = fd.deviation_symbols + _variables(fd)
+    symbols = fd.deviation_symbols + correction_variables(fd)
     values = np.linspace(lo, hi, steps)
     # Factor by factor (chain.ChainFunction): lambdify of a long closed form prints a tree of ~3^n nodes.
     corrections = ChainFunction(fd.simple["C_B_X"], symbols)(*[values if s == symbol else 0.0 for s in symbols])
@@ -117,7 +117,7 @@ def metrics_command(document, derivation, args) -> int:
     if args.plot and not Path(args.plot).parent.exists():
         raise FixtureError(Location("--plot"), f"folder {Path(args.plot).parent} does not exist", "create it first")
     measured = fixture.measured()
-    variables = _variables(fd)
+    variables = correction_variables(fd)
     at_measured = chain_value(fd.simple["C_B_X"], {**measured, **{v: 0 for v in variables}})
     linear = first_order(fd)
     axes = deviation_axes(derivation)
