@@ -10,6 +10,7 @@ import json
 import numpy as np
 import pytest
 
+from rotations import rx, ry, rz
 from conftest import FIXTURES, write
 from fixturegen.codegen import render_station
 from fixturegen.derivation.derive import derive_station
@@ -39,9 +40,7 @@ def chain_files(folder, n: int = 12):
 
 
 def passive(axis: str, q: float) -> np.ndarray:
-    c, s = np.cos(q), np.sin(q)
-    return {"x": np.array([[1, 0, 0], [0, c, s], [0, -s, c]]), "y": np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]]),
-            "z": np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])}[axis]
+    return {"x": rx, "y": ry, "z": rz}[axis](q)
 
 
 def model_dcm(tilt, index, azimuth, deltas, n=12):

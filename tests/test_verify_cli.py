@@ -6,6 +6,7 @@ import mpmath
 import numpy as np
 import pytest
 
+import wgs84
 from conftest import FIXTURES, ROOT
 from fixturegen.units import DEG
 
@@ -130,13 +131,10 @@ def test_eval_set_accepts_site_values(run_cli):
 
     flat = FIXTURES / "stations" / "flat.yaml"
     data = evaluate(flat, "--set", "lat=45deg", "--set", "height=100m")
-    s2 = np.sin(np.pi / 4) ** 2
-    a, f, m, e2 = 6378137.0, 1 / 298.257223563, 0.00344978650684, (2 - 1 / 298.257223563) / 298.257223563
-    gamma = 9.7803253359 * (1 + 0.00193185265241 * s2) / np.sqrt(1 - e2 * s2)
-    expected = gamma * (1 - 2 / a * (1 + f + m - 2 * f * s2) * 100 + 3 / a ** 2 * 100 ** 2)
+    expected = wgs84.normal_gravity(np.pi / 4, 100.0)
     assert data["g"] == pytest.approx(expected, rel=1e-15) and data["inputs_rad"]["lat"] == pytest.approx(np.pi / 4)
     c_n_x = np.array(data["C_N_X"])
-    assert np.allclose(data["w_B"], 7.292115e-5 * (np.cos(np.pi / 4) * c_n_x[:, 0] - np.sin(np.pi / 4) * c_n_x[:, 2]),
+    assert np.allclose(data["w_B"], wgs84.OMEGA_IE * (np.cos(np.pi / 4) * c_n_x[:, 0] - np.sin(np.pi / 4) * c_n_x[:, 2]),
                        rtol=0, atol=1e-19)
     data = evaluate(FIXTURES / "stations" / "special45.yaml", "--set", "g=9.8 m/s^2")
     assert data["g"] == 9.8 and np.allclose(data["f_B"], -9.8 * np.array(data["C_N_X"])[:, 2], rtol=0, atol=1e-15)
