@@ -351,12 +351,14 @@ def _verify_fixture(fd: FixtureDerivation, count: int, station: StationDerivatio
     results += _identity_at_zero(fd, evaluator, points)
     if station is not None and station.deviation_symbols != fd.deviation_symbols:
         results.append(_table_error_collapses(station.turntable_chain, station.deviation_symbols))
-    matrices = station.matrices() if station is not None else fd.matrices()
-    outputs = station.outputs() if station is not None else matrices
     by_name = {s.name: s for s in symbols}
     invariants = list(fd.fixture.invariants) + (list(station.station.turntable.invariants) +
                                                 list(station.station.invariants) if station is not None else [])
-    results += [_invariant(inv, matrices, outputs, evaluator, points, by_name, station or fd) for inv in invariants]
+    if invariants:  # the closed forms only where an invariant reads them: a long product takes seconds
+        matrices = station.matrices() if station is not None else fd.matrices()
+        outputs = station.outputs() if station is not None else matrices
+        results += [_invariant(inv, matrices, outputs, evaluator, points, by_name, station or fd)
+                    for inv in invariants]
     path = station.station.path if station is not None else fd.fixture.path
     return Report(str(path), results)
 
