@@ -40,7 +40,7 @@ extern "C" {
 
 /* Provenance, as macros and as strings the firmware can log or compare at run time. */
 #define SPECIAL45_FIXTUREGEN_VERSION "0.1.0" /* fixturegen that generated this code */
-#define SPECIAL45_SOURCE_SHA256 "650c8e8ead798bcdb55c5287a97fe5a39494725c6e4d9dea521ece6ee09f1d38" /* SHA-256 over the station's sources' bytes, in the order listed above */
+#define SPECIAL45_SOURCE_SHA256 "f53ddb51ff917cc87d067d1faebdb25d79889aa126a83d15886221f66344da76" /* SHA-256 over the station's sources' bytes, in the order listed above */
 extern const char special45_fixturegen_version[6];
 extern const char special45_source_sha256[65];
 

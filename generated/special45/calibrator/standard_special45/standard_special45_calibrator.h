@@ -47,7 +47,7 @@ extern "C" {
 
 /* Provenance, as macros and as strings the firmware can log or compare at run time. */
 #define STANDARD_SPECIAL45_CALIBRATOR_FIXTUREGEN_VERSION "0.1.0" /* fixturegen that generated this code */
-#define STANDARD_SPECIAL45_CALIBRATOR_SOURCE_SHA256 "650c8e8ead798bcdb55c5287a97fe5a39494725c6e4d9dea521ece6ee09f1d38" /* SHA-256 over the station's sources' bytes, in the order listed above */
+#define STANDARD_SPECIAL45_CALIBRATOR_SOURCE_SHA256 "f53ddb51ff917cc87d067d1faebdb25d79889aa126a83d15886221f66344da76" /* SHA-256 over the station's sources' bytes, in the order listed above */
 #define STANDARD_SPECIAL45_CALIBRATOR_PLAN_SHA256 "8e22ea8fa849ebf278c2fab009e86206aa9ee6944a4e6c3347071dd42d8e3871" /* SHA-256 over the plan's bytes */
 extern const char standard_special45_calibrator_fixturegen_version[6];
 extern const char standard_special45_calibrator_source_sha256[65];

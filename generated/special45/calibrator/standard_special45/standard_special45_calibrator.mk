@@ -2,7 +2,7 @@
 # regenerate with `fixturegen generate`; `fixturegen check` proves this file is fresh.
 # Generator (SHA-256 of the fixturegen version and its templates): 497bc0edf80b43183c43aa5ed43b541c4c6821f7e451eea979e365fa5cc144ce
 #
-# Sources (SHA-256 over their bytes in this order: 650c8e8ead798bcdb55c5287a97fe5a39494725c6e4d9dea521ece6ee09f1d38):
+# Sources (SHA-256 over their bytes in this order: f53ddb51ff917cc87d067d1faebdb25d79889aa126a83d15886221f66344da76):
 #   stations/special45.yaml
 #   turntables/two_axis.yaml
 #   fixtures/special45.yaml
