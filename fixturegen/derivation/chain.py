@@ -26,7 +26,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import sympy as sp
 
-from ..attitude import elementary_from
+from ..attitude import elementary_from, elementary_numeric
 from ..model.rotation import Rotation, elementary
 
 AXES = ("x", "y", "z")
@@ -164,3 +164,106 @@ def rate_axes(chain: Sequence[Rotation], variable: sp.Symbol) -> sp.Matrix:
         unit[_AXIS_INDEX[rotation.axis]] = weight
         omega += product(chain[k + 1:]) * unit
     return omega
+
+
+# --- numeric evaluation, factor by factor ---------------------------------------------------------
+# A closed form of n factors is a DAG whose subtrees repeat: walked as a tree (`subs`, `evalf`,
+# `lambdify`) it costs about 3^n. Evaluating the canonical chain factor by factor costs n small
+# angle evaluations and n two-row updates (docs/derivation.md).
+
+#: The two rows an elementary rotation about each axis mixes (the third row is unchanged).
+OTHER_ROWS = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
+
+
+def rotate_rows(axis: str, c, s, m):
+    """R_axis * m for a rotation with cosine c and sine s, touching only the two rows it mixes.
+
+    `m` is a list of three rows (mpmath or float scalars) or an array whose last two axes are 3 x 3
+    (numpy: c and s broadcast over the leading axes)."""
+    i, j = OTHER_ROWS[axis]
+    if isinstance(m, np.ndarray):
+        out = m.copy()
+        c, s = np.asarray(c)[..., None], np.asarray(s)[..., None]
+        out[..., i, :] = c * m[..., i, :] + s * m[..., j, :]
+        out[..., j, :] = c * m[..., j, :] - s * m[..., i, :]
+        return out
+    out = list(m)
+    out[i] = [c * a + s * b for a, b in zip(m[i], m[j])]
+    out[j] = [c * b - s * a for a, b in zip(m[i], m[j])]
+    return out
+
+
+def chain_value(simple: SimpleChain, values: dict, digits: int = 30) -> np.ndarray:
+    """`P R_n ... R_1` at the given symbol values, as floats computed with `digits` digits (mpmath):
+    correctly rounded results, in milliseconds for any chain length."""
+    import mpmath
+
+    with mpmath.workdps(digits):
+        m = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
+        for rotation in simple.rotations:
+            # sympy's cos and sin of the exact angle: cos(pi/2) is 0, not 1e-31.
+            angle = sp.sympify(rotation.angle).xreplace(values)
+            c, s = (mpmath.mpf(sp.N(f(angle), digits)) for f in (sp.cos, sp.sin))
+            m = rotate_rows(rotation.axis, c, s, m)
+        p = simple.permutation
+        return np.array([[float(sum(p[i][k] * m[k][j] for k in range(3))) for j in range(3)] for i in range(3)])
+
+
+class ChainFunction:
+    """`P R_n ... R_1` of a canonical chain as a numpy function of `symbols`, for many points at once:
+    arguments broadcast, the result has shape `broadcast shape + (3, 3)`."""
+
+    def __init__(self, simple: SimpleChain, symbols: Sequence[sp.Symbol]):
+        self.axes = [rotation.axis for rotation in simple.rotations]
+        self.angles = sp.lambdify(list(symbols), [rotation.angle for rotation in simple.rotations], modules="numpy")
+        self.permutation = np.array(simple.permutation, dtype=float)
+
+    def __call__(self, *args) -> np.ndarray:
+        shape = np.broadcast(*args).shape if args else ()
+        m = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
+        for axis, angle in zip(self.axes, self.angles(*args)):
+            q = np.broadcast_to(np.asarray(angle, dtype=float), shape)
+            m = rotate_rows(axis, np.cos(q), np.sin(q), m)
+        return self.permutation @ m
+
+
+def first_order(chain: Sequence[Rotation] | SimpleChain, deviations: Sequence[sp.Symbol], numeric: bool = False
+                ) -> tuple[dict[sp.Symbol, sp.Matrix], sp.Matrix]:
+    """(psi, C_0) of `C = (I - [sum_j psi_j delta_j x]) C_0 + O(delta^2)`, psi_j in the chain's last frame.
+
+    With `C = A_k R_k(theta_k) B_k` and `R_k' = -[e_k x] R_k`, a small change of theta_k changes C by
+    `-[(A_k e_k) x] C`; so psi_j = sum_k (d theta_k / d delta_j) A_k e_k, with A_k the product of the
+    factors after k (and a canonical chain's permutation), all at zero deviations; C_0 is the whole
+    product there. Exact (expanded at every factor, which keeps products of constant angles small), or
+    with `numeric` in floats with the other symbols kept (`0.7071*cos(index)`): constant factors are
+    multiplied in numpy and only the factors of test variables symbolically, so that long chains take
+    milliseconds. A canonical chain (simplify_chain) gives the same result with fewer factors.
+    """
+    rotations = chain.rotations if isinstance(chain, SimpleChain) else tuple(chain)
+    permutation = chain.permutation if isinstance(chain, SimpleChain) else np.eye(3, dtype=int)
+    zero = {d: sp.Integer(0) for d in deviations}
+    axes = {d: sp.zeros(3, 1) for d in deviations}
+    # A_k, built from the last factor backwards: numpy while every factor so far is constant.
+    after = np.array(permutation, dtype=float) if numeric else sp.Matrix(permutation)
+    for rotation in reversed(rotations):
+        angle = sp.sympify(rotation.angle)
+        for d in deviations:
+            weight = angle.diff(d).xreplace(zero)
+            if weight != 0:
+                axes[d] += weight * sp.Matrix(after[:, _AXIS_INDEX[rotation.axis]])
+        angle = angle.xreplace(zero)
+        if isinstance(after, np.ndarray) and angle.is_number:
+            after = after @ elementary_numeric(rotation.axis, float(angle))
+        else:
+            after = (sp.Matrix(after) * elementary(rotation.axis, angle)).applyfunc(sp.expand)
+    if numeric:
+        return {d: chop(axis) for d, axis in axes.items()}, chop(sp.Matrix(after))
+    return {d: axis.applyfunc(sp.expand) for d, axis in axes.items()}, after
+
+
+def chop(matrix: sp.Matrix, tiny: float = 1e-14) -> sp.Matrix:
+    """Expanded, with round-off coefficients (|c| < tiny) set to zero: for float forms that are printed."""
+    def clean(e):
+        e = sp.expand(sp.sympify(e))
+        return e.xreplace({f: 0 for f in e.atoms(sp.Float) if abs(f) < tiny})
+    return matrix.applyfunc(clean)
