@@ -43,3 +43,33 @@ class FixtureError(Exception):
         field = f"{self.location.field}: " if self.location is not None and self.location.field else ""
         tail = f"; {self.valid}" if self.valid else ""
         return f"{where}{field}{self.problem}{tail}"
+
+
+#: The input file read last: what the CLI's last-resort handler names when something unexpected fails.
+_current_input: list[Path | str] = []
+
+
+def note_input(path: Path | str) -> None:
+    """Record that `path` is being read (the readers of YAML files and recordings call this)."""
+    _current_input[:] = [path]
+
+
+def current_input() -> Path | str | None:
+    """The file read last, or None before any was read."""
+    return _current_input[0] if _current_input else None
+
+
+def internal_error_line(error: BaseException, args=None) -> str:
+    """The one line the CLI prints for an unexpected exception: what, in which file, and what to do."""
+    where = current_input()
+    if where is None and args is not None:  # nothing read yet: the command's first input argument
+        for name in ("path", "paths", "plan", "recording", "stations"):
+            value = getattr(args, name, None)
+            if value:
+                where = value[0] if isinstance(value, list) else value
+                break
+    place = f" while processing {where}" if where is not None else ""
+    kind = type(error).__name__
+    detail = str(error).splitlines()[0][:200] if str(error) else ""
+    return (f"fixturegen: internal error{place}: {kind}{': ' + detail if detail else ''}; this is a bug: please "
+            "report it with the input files; run with --debug for the traceback")

@@ -191,7 +191,7 @@ def _truth_error(tmp_path, body: str) -> FixtureError:
 
 def test_truth_unknown_key(tmp_path):
     error = _truth_error(tmp_path, "imu:\n  output: rates\n  accelerometer: {biass: [1 ug, 1 ug, 1 ug]}\n")
-    assert (error.location.line, error.problem) == (5, "unknown key 'biass'")
+    assert (error.location.line, error.problem) == (5, "unknown key 'biass'; did you mean 'bias'?")
 
 
 def test_truth_bare_number(tmp_path):

@@ -1,7 +1,8 @@
 """The `fixturegen` command line.
 
 Exit status: 0 when everything holds, 1 when a property, comparison or check fails, 2 for bad
-input (printed as `file:line:column: field: what is wrong; what would be valid`, no traceback).
+input (printed as `file:line:column: field: what is wrong; what would be valid`, no traceback),
+3 for an internal error (one line naming the file being read; `--debug` shows the traceback).
 Each subcommand is a function `cmd_<name>(args) -> int`, registered in `_parser`.
 """
 
@@ -15,7 +16,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import FixtureError, Location
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
 
 
 def _workspace(args):
@@ -218,6 +219,7 @@ def cmd_paper(args) -> int:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error (exit 3)")
     parser.add_argument("--workspace", type=Path, metavar="DIR",
                         help="the workspace's root folder (default: found from the current folder upwards)")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -315,6 +317,13 @@ def main(argv: list[str] | None = None) -> int:
     except FixtureError as error:
         print(f"fixturegen: {error.format()}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Exception as error:  # noqa: BLE001  (last resort: one line, not a traceback)
+        if args.debug:
+            raise
+        from ..errors import internal_error_line
+
+        print(internal_error_line(error, args), file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

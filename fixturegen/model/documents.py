@@ -9,6 +9,7 @@ Every error names the file, line, column and field, and what would be valid.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import re
@@ -20,12 +21,11 @@ from typing import Any, Union
 import jsonschema
 import referencing
 import sympy as sp
-from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
-from ruamel.yaml.error import MarkedYAMLError
 from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScalarString
 
 from .. import earth, resources
+from .bounded_yaml import read_yaml
 from .rotation import Rotation
 from ..errors import FixtureError, Location
 from .expr import FUNCTIONS, parse_angle, parse_number
@@ -33,6 +33,10 @@ from .symbols import AZIMUTH, INDEX, RESERVED_NAMES, TILT
 from ..units import ACCELERATION_UNITS, ANGLE_UNITS, LENGTH_UNITS, valid_units
 
 KINDS = ("turntable", "fixture", "station")
+#: Most rotations in one chain (real fixtures use under ten; derivation time grows with each one).
+MAX_CHAIN_ROTATIONS = 100
+#: Most deviations of one fixture (the paper's have one or two).
+MAX_DEVIATIONS = 200
 
 
 # --- the documents ------------------------------------------------------------------------------
@@ -192,23 +196,7 @@ class _Node:
 
 
 def _read_yaml(path: Path, referenced_from: Location | None, kinds: tuple[str, ...] = KINDS) -> CommentedMap:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FixtureError(referenced_from or Location(path), f"file not found: {path}",
-                           "give a path relative to the file that refers to it") from None
-    except (IsADirectoryError, UnicodeDecodeError) as exc:
-        raise FixtureError(referenced_from or Location(path), f"cannot read {path}: {exc}",
-                           "give a UTF-8 YAML file") from None
-    yaml = YAML(typ="rt")
-    yaml.preserve_quotes = True
-    try:
-        data = yaml.load(text)
-    except MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        problem = " ".join(part for part in (exc.context, exc.problem) if part)
-        raise FixtureError(Location(path, mark.line + 1, mark.column + 1), f"YAML syntax error: {problem}",
-                           "fix the YAML syntax (indentation, quotes, brackets, one value per key)") from None
+    data = read_yaml(path, referenced_from)
     if not isinstance(data, CommentedMap):
         raise FixtureError(Location(path, 1, 1), "the file is not a YAML mapping",
                            f"start with 'kind: {'|'.join(kinds)}' and 'name: ...'")
@@ -240,11 +228,15 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
         container = target or node
         allowed = sorted(schema.get("properties", {}))
         unknown = [k for k in container.data if k not in allowed]
-        return FixtureError(container.key_location(unknown[0]), f"unknown key {unknown[0]!r}",
-                            f"valid keys here: {', '.join(allowed)}")
+        return _unknown_key(container, unknown[0], allowed)
     if validator == "required":
         missing = re.findall(r"'([^']+)' is a required property", error.message)[0]
         container = target or node
+        allowed = sorted(schema.get("properties", {}))
+        if allowed and isinstance(container.data, CommentedMap):
+            for key in container.data:  # a typo of the missing key says more than "missing key"
+                if key not in allowed and difflib.get_close_matches(str(key), [missing], n=1, cutoff=0.6):
+                    return _unknown_key(container, key, allowed)
         what = f"missing key {missing!r}"
         hint = {"value": "give the measured value with a unit, e.g. 'value: 0.268 deg'",
                 "sigma": "give the 1-sigma uncertainty with a unit, e.g. 'sigma: 5 arcsec'",
@@ -278,6 +270,16 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
     return FixtureError(where, error.message, schema.get("description", ""))
 
 
+def _unknown_key(container: _Node, key: Any, allowed: list[str]) -> FixtureError:
+    """`unknown key 'valeu'; did you mean 'value'?` when a valid key is close, else the valid keys."""
+    absent = [k for k in allowed if k not in container.data]  # a key already given is not what was meant
+    close = difflib.get_close_matches(str(key), absent, n=1, cutoff=0.6)
+    if close:
+        return FixtureError(container.key_location(key), f"unknown key {key!r}; did you mean {close[0]!r}?",
+                            f"valid keys here: {', '.join(allowed)}")
+    return FixtureError(container.key_location(key), f"unknown key {key!r}", f"valid keys here: {', '.join(allowed)}")
+
+
 def _yaml_type(value: Any) -> str:
     """The JSON-Schema word for a loaded YAML value (not ruamel's class names such as ScalarFloat)."""
     if isinstance(value, bool):
@@ -304,6 +306,7 @@ def _validate(kind: str, root: _Node) -> None:
 
 def _chain(node: _Node, key: str, symbols: dict[str, sp.Symbol]) -> tuple[Rotation, ...]:
     chain_node = node.child(key)
+    _check_count(chain_node, MAX_CHAIN_ROTATIONS, "rotations", "describe the fixture with fewer elementary rotations")
     rotations = []
     for i in range(len(chain_node.data)):
         item = chain_node.child(i)
@@ -352,10 +355,18 @@ def _check_name(node: _Node, key: str, seen: dict[str, Location], what: str) -> 
     return name
 
 
+def _check_count(node: _Node, limit: int, what: str, valid: str) -> None:
+    """A list of at most `limit` items (docs/fixture-format.md, limits): bounded derivation time."""
+    if len(node.data) > limit:
+        raise FixtureError(node.here(), f"{len(node.data)} {what}, more than the limit of {limit}",
+                           f"{valid} (docs/fixture-format.md, limits)")
+
+
 def _deviations(root: _Node) -> tuple[Deviation, ...]:
     seen: dict[str, Location] = {}
     deviations = []
     node = root.child("deviations")
+    _check_count(node, MAX_DEVIATIONS, "deviations", "model the largest deviations only")
     for i in range(len(node.data)):
         item = node.child(i)
         name = _check_name(item, "name", seen, "deviation")
@@ -443,11 +454,23 @@ def _load_turntable(root: _Node, path: Path, sources: tuple[Path, ...]) -> Turnt
     return Turntable(root.data["name"], str(root.get("description", "")), chain, path, sources)
 
 
+def _check_deviations_used(deviations: tuple[Deviation, ...], rotations: tuple[Rotation, ...]) -> None:
+    """A deviation no rotation uses is a mistake (a typo in a chain, a forgotten rotation): its value
+    would be reported and calibrated against but change nothing."""
+    used = set().union(*(r.angle.free_symbols for r in rotations)) if rotations else set()
+    for deviation in deviations:
+        if deviation.symbol not in used:
+            raise FixtureError(deviation.location, f"deviation {deviation.name!r} is used by no rotation",
+                               f"use it in a chain or correction angle (e.g. 'z: index + {deviation.name}') "
+                               "or remove it")
+
+
 def _load_fixture(root: _Node, path: Path, sources: tuple[Path, ...]) -> Fixture:
     deviations = _deviations(root)
     symbols = {"index": INDEX, **{d.name: d.symbol for d in deviations}}
     chain = _chain(root, "chain", symbols)
     correction = _chain(root, "correction", symbols) if "correction" in root.data else ()
+    _check_deviations_used(deviations, chain + correction)
     invariants = _invariants(root, {**symbols, "tilt": TILT, "A": AZIMUTH}, FIXTURE_MATRICES)
     return Fixture(root.data["name"], str(root.get("description", "")), chain, correction, deviations,
                    invariants, path, sources)

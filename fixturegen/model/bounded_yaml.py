@@ -1,0 +1,145 @@
+"""Reading YAML within limits: every file ends in an answer or a `file:line:col` error in bounded
+time and memory, whatever its bytes (docs/fixture-format.md, "Limits and guarantees").
+
+ruamel.yaml alone is not enough for hostile files: its composer recurses once per nesting level
+(RecursionError), its scanner slows down with deep flow nesting, aliases share nodes so that a
+"billion laughs" file loads quickly but expands to 10^9 nodes in whatever walks it, and a control
+character raises a ReaderError that is not a MarkedYAMLError. So the text is read with a size
+limit from regular files only, its events are checked first (nesting depth, nodes with aliases
+expanded; the parser itself is iterative), and only then is it composed.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import unicodedata
+from pathlib import Path
+
+from ruamel.yaml import YAML
+from ruamel.yaml.error import MarkedYAMLError, YAMLError
+from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent, ScalarEvent
+from ruamel.yaml.reader import ReaderError
+
+from ..errors import FixtureError, Location, note_input
+
+#: Largest YAML file read (bytes). The shipped files are a few kB; a plan of a thousand tests ~100 kB.
+MAX_YAML_BYTES = 1_000_000
+#: Deepest nesting of mappings and lists. The shipped files nest 5 deep (an `equals` matrix row).
+MAX_NESTING = 32
+#: Most nodes (keys, values, list items) with every alias expanded: what any walk of the data visits.
+#: 500 deviations take 3,000; a thousand-test plan 8,000. Parsing 20,000 takes about a second.
+MAX_NODES = 20_000
+
+
+def read_text(path: Path, referenced_from: Location | None = None, limit: int = MAX_YAML_BYTES,
+              what: str = "a UTF-8 YAML file") -> str:
+    """The text of a regular file of at most `limit` bytes; FixtureError otherwise.
+
+    Devices, FIFOs and sockets are refused before they are opened (/dev/zero never ends, a FIFO
+    blocks); /proc files claim size 0, so the size is checked on what is read, not on stat."""
+    where = referenced_from or Location(path)
+    note_input(path)
+    try:
+        info = os.stat(path)
+        if stat.S_ISDIR(info.st_mode):
+            raise FixtureError(where, f"{path} is a folder", f"give {what}")
+        if not stat.S_ISREG(info.st_mode):
+            raise FixtureError(where, f"{path} is not a regular file (a device, FIFO or socket)", f"give {what}")
+        with open(path, "rb") as handle:
+            data = handle.read(limit + 1)
+    except FileNotFoundError:
+        raise FixtureError(where, f"file not found: {path}",
+                           "give a path relative to the file that refers to it" if referenced_from
+                           else f"give {what}") from None
+    except OSError as exc:
+        raise FixtureError(where, f"cannot read {path}: {exc.strerror or exc}", f"give {what}") from None
+    if len(data) > limit:
+        raise FixtureError(where, f"{path} is larger than {limit:,} bytes",
+                           f"give {what} of at most {limit:,} bytes (docs/fixture-format.md, limits)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise FixtureError(Location(path, line, column), f"byte 0x{data[exc.start]:02x} is not UTF-8",
+                           f"give {what}; save it with UTF-8 encoding") from None
+
+
+def _position(text: str, offset: int) -> tuple[int, int]:
+    """1-based line and column of a character offset."""
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
+def _character_name(character: str) -> str:
+    names = {"\x00": "NUL", "\x1b": "ESC", "\x7f": "DEL"}
+    return names.get(character) or unicodedata.name(character, "a control or non-character")
+
+
+def _yaml_error(exc: YAMLError, text: str, path: Path) -> FixtureError:
+    if isinstance(exc, ReaderError):
+        character = chr(exc.character) if isinstance(exc.character, int) else str(exc.character)
+        line, column = _position(text, exc.position)
+        return FixtureError(Location(path, line, column),
+                            f"character U+{ord(character[:1] or '?'):04X} ({_character_name(character[:1])}) is not "
+                            "allowed in YAML", "remove it: YAML allows tab, newline and printable characters only")
+    if isinstance(exc, MarkedYAMLError) and (exc.problem_mark or exc.context_mark):
+        mark = exc.problem_mark or exc.context_mark
+        problem = " ".join(part for part in (exc.context, exc.problem) if part)
+        return FixtureError(Location(path, mark.line + 1, mark.column + 1), f"YAML syntax error: {problem}",
+                            "fix the YAML syntax (indentation, quotes, brackets, one value per key)")
+    return FixtureError(Location(path), f"YAML error: {exc}", "fix the YAML syntax")
+
+
+def _check_events(yaml: YAML, text: str, path: Path) -> None:
+    """Nesting depth and alias-expanded node count, from the event stream (no composition)."""
+    depth, nodes = 0, 0
+    sizes: dict[str, int] = {}  # anchor -> nodes of the anchored node, its aliases expanded
+    open_collections: list[tuple[str | None, int]] = []  # (anchor, nodes before it began)
+    for event in yaml.parse(text):
+        if isinstance(event, (ScalarEvent, CollectionStartEvent)):
+            nodes += 1
+            if isinstance(event, ScalarEvent):
+                if event.anchor:
+                    sizes[event.anchor] = 1
+            else:
+                depth += 1
+                if depth > MAX_NESTING:
+                    mark = event.start_mark
+                    raise FixtureError(Location(path, mark.line + 1, mark.column + 1),
+                                       f"mappings and lists nested more than {MAX_NESTING} deep",
+                                       "flatten the structure (docs/fixture-format.md, limits)")
+                open_collections.append((event.anchor, nodes - 1))
+        elif isinstance(event, CollectionEndEvent):
+            depth -= 1
+            anchor, before = open_collections.pop()
+            if anchor:
+                sizes[anchor] = nodes - before
+        elif isinstance(event, AliasEvent):
+            nodes += sizes.get(event.anchor, 1)
+        if nodes > MAX_NODES:
+            mark = event.start_mark
+            raise FixtureError(Location(path, mark.line + 1, mark.column + 1),
+                               f"more than {MAX_NODES:,} YAML nodes" + (" with aliases expanded" if sizes else ""),
+                               "give a smaller file; aliases (*name) count once per use "
+                               "(docs/fixture-format.md, limits)")
+
+
+def load_yaml(text: str, path: Path):
+    """Compose YAML text (round trip: line numbers kept) after the checks above; FixtureError on bad input."""
+    yaml = YAML(typ="rt")
+    yaml.preserve_quotes = True
+    try:
+        _check_events(yaml, text, path)
+        return yaml.load(text)
+    except YAMLError as exc:
+        raise _yaml_error(exc, text, path) from None
+
+
+def read_yaml(path: Path, referenced_from: Location | None = None):
+    """`read_text` and `load_yaml`: the loaded document of a file."""
+    return load_yaml(read_text(path, referenced_from), path)
+
+
+__all__ = ["read_text", "load_yaml", "read_yaml", "MAX_YAML_BYTES", "MAX_NESTING", "MAX_NODES"]
