@@ -194,7 +194,8 @@ def test_sample_rate_off_by_more_than_one_percent(tmp_path, small_plan_path):
     error = _error(_csv(tmp_path, _rows(20, dt=0.005 / 1.02)), plan=plan)
     _check(error, 3, "time_s", "sample rate 204 Hz (median step 0.00490196 s) differs from the plan's 200 Hz by 2 %",
            "check the time unit")
-    assert read_recording(_csv(tmp_path, _rows(20, dt=0.005 / 1.005), name="ok.csv"), plan=plan).n == 20
+    ok = _csv(tmp_path, _rows(400, dt=0.005 / 1.005), name="ok.csv")  # test 1 for its 2 s, the others missing
+    assert read_recording(ok, plan=plan, allow_missing_tests=True).n == 400
 
 
 def test_gap_inside_a_test(tmp_path):

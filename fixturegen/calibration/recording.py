@@ -22,6 +22,8 @@ encoder values are excluded, counted and reported (`Recording.exclusions`), neve
 from __future__ import annotations
 
 import io
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
@@ -29,7 +31,7 @@ from typing import Mapping
 import numpy as np
 
 from ..atomic import atomic_write, atomic_write_all  # noqa: F401  (atomic_write_all: re-exported)
-from ..errors import FixtureError, Location
+from ..errors import FixtureError, Location, note_input
 
 AXES = ("x", "y", "z")
 RATE_COLUMNS = {"acc": [f"acc_{a}" for a in AXES], "gyr": [f"gyr_{a}" for a in AXES]}
@@ -43,6 +45,13 @@ ALL_COLUMNS = BASE_COLUMNS + RATE_NAMES + INCREMENT_NAMES + ENCODER_COLUMNS
 #: The sample rate may differ from the plan's by this fraction (imucal #25: a wrong rate corrupts
 #: the scale factor silently).
 SAMPLE_RATE_TOLERANCE = 0.01
+#: A static test's recorded duration may differ from the plan's by this fraction (a 7 s recording of
+#: a 60 s test gives other sigmas and hides bias instability; it is not the test the plan describes).
+DURATION_TOLERANCE = 0.01
+#: Fewest samples of one test: the estimator needs a mean and a spread of each test.
+MIN_TEST_SAMPLES = 2
+#: Test ids are whole numbers of at most this magnitude (exact in float64, so CSV and NPZ agree).
+MAX_TEST_ID = 2 ** 53
 #: Inside a test, a step longer than this many nominal intervals is a gap, shorter than 1/this uneven.
 GAP_FACTOR = 1.5
 #: A run of this many identical values at a column's extreme is a flat line at the rail ...
@@ -88,6 +97,8 @@ class Recording:
     source: str = ""
     #: Time stamp of each test's first row, excluded rows included: where its sample grid starts.
     first_time: dict[int, float] = field(default_factory=dict)
+    #: Tests of the plan the recording lacks (read with allow_missing_tests=True; otherwise an error).
+    missing_tests: list[int] = field(default_factory=list)
 
     @property
     def n(self) -> int:
@@ -119,6 +130,8 @@ class Recording:
         if self.from_increments:
             lines.append(f"increments converted to rates by dividing by dt = {self.dt:.9g} s")
         lines += [str(e) for e in self.exclusions]
+        if self.missing_tests:
+            lines.append(missing_tests_note(self.missing_tests))
         return "\n".join(lines)
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -253,26 +266,45 @@ def _locate_bad_field(table: _Table) -> None:
 def _read_npz(path: Path) -> _Table:
     try:
         with np.load(path, allow_pickle=False) as archive:
+            if not hasattr(archive, "files"):  # a bare .npy: one array, no column names
+                raise ValueError("a single array (.npy), not an archive of named columns")
             data = {name: np.asarray(archive[name]) for name in archive.files}
-    except (ValueError, OSError) as exc:
-        raise FixtureError(Location(path), f"cannot read {path}: {exc}", "give an .npz written by numpy") from None
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        # An empty file raises EOFError, a truncated one BadZipFile, damaged compressed data zlib.error.
+        raise FixtureError(Location(path), f"cannot read {path}: {type(exc).__name__}: {exc}",
+                           "give an .npz written by numpy (np.savez), complete") from None
     return _table_from_arrays(path, data)
 
 
 def _table_from_arrays(path: Path, data: Mapping[str, np.ndarray]) -> _Table:
-    """A table of named 1-D columns (an NPZ's, or a caller's arrays), checked for shape."""
+    """A table of named 1-D columns (an NPZ's, or a caller's arrays), checked for shape and dtype."""
     data = {name: np.asarray(array) for name, array in data.items()}
     for name, array in data.items():
         if array.ndim != 1:
             raise FixtureError(Location(path, 0, 0, name), f"array of shape {array.shape}, expected 1-D",
                                "store every column as its own 1-D array")
+        if array.dtype.kind not in "iuf":  # bool, complex, text, dates: not a measured real number
+            raise FixtureError(Location(path, 0, 0, name), f"column of dtype {array.dtype}, not real numbers",
+                               "store floating-point (or, for test_id, integer) arrays")
     lengths = {name: array.shape[0] for name, array in data.items()}
     if len(set(lengths.values())) > 1:
         raise FixtureError(Location(path), f"columns of different lengths: {lengths}", "give every column n samples")
     # asarray: float64 columns (all but test_id, as write_recording stores them) are used as loaded.
     # test_id may stay an integer array (write_recording stores int64): no float round trip.
-    return _Table(path, list(data), {name: array if name == "test_id" and array.dtype.kind == "i"
+    return _Table(path, list(data), {name: _integer_ids(path, array) if name == "test_id" and array.dtype.kind in "iu"
                                      else np.asarray(array, dtype=float) for name, array in data.items()}, None, None)
+
+
+def _integer_ids(path: Path, array: np.ndarray) -> np.ndarray:
+    """An integer test_id column as int64, every id within +-MAX_TEST_ID (uint64 2^64-1 would wrap to -1)."""
+    if array.size:
+        low, high = int(array.min()), int(array.max())
+        for bad in (high, low):
+            if abs(bad) > MAX_TEST_ID:
+                row = int(np.flatnonzero(array == bad)[0])
+                raise FixtureError(Location(path, 0, 0, f"test_id[{row}]"), f"test id {bad} is out of range",
+                                   f"give the plan's whole-number test id, at most {MAX_TEST_ID:,} in magnitude")
+    return array.astype(np.int64, copy=False)
 
 
 def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
@@ -331,6 +363,10 @@ def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, 
     if row is not None:
         raise FixtureError(table.location(row, "test_id"), f"test id {float(raw_ids[row])!r} is not a whole number",
                            "give the plan's integer test id")
+    row = None if integer_ids else _first(np.abs(raw_ids) > MAX_TEST_ID)
+    if row is not None:  # beyond 2^53 floats skip integers; beyond 2^63 the int64 cast wraps around
+        raise FixtureError(table.location(row, "test_id"), f"test id {float(raw_ids[row])!r} is out of range",
+                           f"give the plan's whole-number test id, at most {MAX_TEST_ID:,} in magnitude")
     test_id = raw_ids.astype(np.int64, copy=False)
     step = np.diff(time)
     row = _first(step <= 0)
@@ -354,9 +390,13 @@ def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, 
             if int(tid) not in known:
                 raise FixtureError(table.location(int(start), "test_id"), f"test id {tid} is not in plan {plan.name!r}",
                                    f"the plan's test ids: {', '.join(map(str, sorted(known)))}")
+    stops = np.append(starts[1:], n)
+    short = _first(stops - starts < MIN_TEST_SAMPLES)
+    if short is not None:
+        raise FixtureError(table.location(int(starts[short]), "test_id"),
+                           f"test {block_ids[short]} has {stops[short] - starts[short]} sample(s)",
+                           f"a test needs at least {MIN_TEST_SAMPLES} samples; record it for its planned duration")
     inside = np.diff(test_id) == 0
-    if not inside.any():
-        raise FixtureError(Location(table.path), "no test has two samples", "cannot tell the sample rate")
     dt = float(np.median(step[inside]))
     if plan is not None:
         measured = 1.0 / dt
@@ -378,6 +418,37 @@ def _check_time_and_tests(table: _Table, plan) -> tuple[np.ndarray, np.ndarray, 
                            f"step of {step[row]:.6g} s inside test {test_id[row]}, the nominal step is {dt:.6g} s",
                            "time stamps must be evenly spaced inside a test (duplicated or jittery samples?)")
     return time, test_id, dt
+
+
+def _check_against_plan(table: _Table, test_id: np.ndarray, dt: float, plan, allow_missing: bool) -> list[int]:
+    """Every test of the plan is recorded (or, with `allow_missing`, the missing ones are returned), and
+    each static test lasts its planned duration to within DURATION_TOLERANCE."""
+    starts = block_starts(test_id)
+    stops = np.append(starts[1:], test_id.shape[0])
+    recorded = {int(test_id[a]): (int(a), int(b)) for a, b in zip(starts, stops)}
+    for test in plan.tests:
+        if test.id not in recorded or test.type != "static":
+            continue
+        start, stop = recorded[test.id]
+        duration = (stop - start) * dt
+        if abs(duration - test.duration_s) > DURATION_TOLERANCE * test.duration_s:
+            raise FixtureError(table.location(start, "test_id"),
+                               f"static test {test.id} lasts {duration:.6g} s ({stop - start} samples), the plan's "
+                               f"{test.duration_s:g} s", "record the test for its planned duration (within 1 %), "
+                               "or change the plan's duration to what was recorded")
+    missing = [t.id for t in plan.tests if t.id not in recorded]
+    if missing and not allow_missing:
+        them = "them" if len(missing) > 1 else "it"
+        raise FixtureError(table.header_row(), missing_tests_note(missing, plan.name),
+                           f"record {them}, or calibrate without {them} with --allow-missing-tests")
+    return missing
+
+
+def missing_tests_note(missing: list[int], plan_name: str = "") -> str:
+    """`tests 3, 4 of plan 'x' are not in the recording` (the error, and the note with --allow-missing-tests)."""
+    of = f" of plan {plan_name!r}" if plan_name else " of the plan"
+    return (f"test{'s' if len(missing) > 1 else ''} {', '.join(map(str, missing))}{of} "
+            f"{'are' if len(missing) > 1 else 'is'} not in the recording")
 
 
 def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarray, dt: float,
@@ -423,30 +494,39 @@ def _check_saturation(table: _Table, sensor_names: list[str], test_id: np.ndarra
 
 
 def read_recording(path: str | Path, plan=None, saturation: Mapping[str, float] | None = None,
-                   flatline_samples: int = FLATLINE_SAMPLES) -> Recording:
-    """Read and check a CSV or NPZ recording; with a plan, also its test ids and sample rate.
+                   flatline_samples: int = FLATLINE_SAMPLES, allow_missing_tests: bool = False) -> Recording:
+    """Read and check a CSV or NPZ recording; with a plan, also its test ids, sample rate, that every
+    test of the plan is there (unless `allow_missing_tests`: then `Recording.missing_tests` lists them)
+    and that each static test lasts its planned duration.
 
     `saturation` gives rail limits in SI rate units by column (`gyr_x`) or triad (`acc`, `gyr`), e.g.
     {"gyr": radians(400)}: a value at or beyond one is an error. Raises FixtureError on bad input.
     """
     path = Path(path)
+    note_input(path)
     if not path.exists():
         raise FixtureError(Location(path), f"file not found: {path}", "give a .csv or .npz recording")
+    if not path.is_file():  # a folder, device or FIFO (a FIFO would block, /dev/zero never end)
+        raise FixtureError(Location(path), f"{path} is not a regular file", "give a .csv or .npz recording")
     table = _read_npz(path) if path.suffix.lower() == ".npz" else _read_csv(path)
-    return _checked_recording(table, plan, saturation, flatline_samples)
+    return _checked_recording(table, plan, saturation, flatline_samples, allow_missing_tests)
 
 
 def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None, saturation: Mapping[str, float] | None = None,
-                          flatline_samples: int = FLATLINE_SAMPLES, name: str = "<arrays>") -> Recording:
+                          flatline_samples: int = FLATLINE_SAMPLES, name: str = "<arrays>",
+                          allow_missing_tests: bool = False) -> Recording:
     """A Recording from 1-D numpy arrays named as the file columns (`time_s`, `test_id`, `acc_x`, ...,
     module docstring), with every check of `read_recording`; errors name `name` and the column."""
-    return _checked_recording(_table_from_arrays(Path(name), columns), plan, saturation, flatline_samples)
+    return _checked_recording(_table_from_arrays(Path(name), columns), plan, saturation, flatline_samples,
+                              allow_missing_tests)
 
 
-def _checked_recording(table: _Table, plan, saturation, flatline_samples: int) -> Recording:
+def _checked_recording(table: _Table, plan, saturation, flatline_samples: int,
+                       allow_missing_tests: bool = False) -> Recording:
     path = table.path
     columns, is_increment, has_encoders = _check_columns(table)
     time, test_id, dt = _check_time_and_tests(table, plan)
+    missing = _check_against_plan(table, test_id, dt, plan, allow_missing_tests) if plan is not None else []
     sensor_names = columns["acc"] + columns["gyr"]
     _check_saturation(table, sensor_names, test_id, dt, is_increment, saturation, flatline_samples)
 
@@ -467,6 +547,11 @@ def _checked_recording(table: _Table, plan, saturation, flatline_samples: int) -
         names = sorted({n for r in rows for n in reasons[int(r)]}, key=checked.index)
         exclusions.append(Exclusion(int(tid), tuple(table.row_label(int(r)) for r in rows),
                                     f"not finite: {', '.join(names)}"))
+        total = int(np.count_nonzero(test_id == tid))
+        if total - len(rows) < MIN_TEST_SAMPLES:
+            raise FixtureError(table.location(int(rows[0]), names[0]),
+                               f"test {tid}: {len(rows)} of its {total} rows are not finite ({', '.join(names)}), "
+                               f"fewer than {MIN_TEST_SAMPLES} samples are left", "re-record the test")
     keep = ~bad if exclusions else slice(None)  # no copies of the columns when every row is kept
     starts = block_starts(test_id)
     first_time = {int(test_id[s]): float(time[s]) for s in starts}
@@ -481,7 +566,7 @@ def _checked_recording(table: _Table, plan, saturation, flatline_samples: int) -
     tilt = table.data["tilt_rad"][keep] if has_encoders else None
     index = table.data["index_rad"][keep] if has_encoders else None
     return Recording(time[keep], test_id[keep], acc, gyr, tilt, index, dv, dth, dt, is_increment, exclusions,
-                     str(path), first_time)
+                     str(path), first_time, missing)
 
 
 # --- writing -------------------------------------------------------------------------------------
