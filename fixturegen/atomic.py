@@ -1,15 +1,26 @@
-"""Atomic file writes: a reader sees the old file or the whole new one, never a half-written one.
+"""Atomic writes: a reader sees the old file (or folder) or the whole new one, never a half-written one.
 
-Used for recordings, truth.json (simulate) and plots (metrics). generated/ and the paper's output
-folder are whole folders, swapped by their own writers (codegen.write_station, paper.write).
+Files: recordings, truth.json (simulate) and plots (metrics), by `atomic_write`/`atomic_write_all`.
+Folders: the outputs of calibrate and paper, and each station folder of generate, by
+`replace_folder`: filled in a private temporary folder beside the target, then swapped in by rename.
+`folder_lock` serialises runs that write into the same folder (two `generate --out X` in parallel CI
+jobs). Leftovers of an interrupted run are hidden (dot) folders, removed by the next run.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Mapping
+from typing import Callable, Iterable, Iterator, Mapping
+
+from .errors import FixtureError, Location
+
+#: Prefix of the temporary folders of replace_folder: `.<target>.new.XXXX` and `.<target>.old.XXXX`.
+NEW, OLD = "new", "old"
 
 
 def atomic_write(path: str | Path, write) -> None:
@@ -24,13 +35,12 @@ def atomic_write_all(writers: Mapping[Path, object]) -> None:
     try:
         for path, write in writers.items():
             path = Path(path)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            make_folder(path.parent)
             handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
             os.close(handle)
             temporaries[path] = Path(temporary)
             write(Path(temporary))
-        umask = os.umask(0)
-        os.umask(umask)
+        umask = _umask()
         for path, temporary in temporaries.items():
             os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; give the file a normal mode
             os.replace(temporary, path)
@@ -38,3 +48,98 @@ def atomic_write_all(writers: Mapping[Path, object]) -> None:
         for temporary in temporaries.values():
             temporary.unlink(missing_ok=True)
         raise
+
+
+def make_folder(folder: Path, option: str = "--out") -> None:
+    """mkdir -p, with an exit-2 error (not FileExistsError) when the name is taken by a file."""
+    folder = Path(folder)
+    for part in (folder, *folder.parents):
+        if part.exists() and not part.is_dir():
+            raise FixtureError(Location(option), f"{part} is a file, not a folder",
+                               f"give a folder for {option} (it is created if missing)")
+    folder.mkdir(parents=True, exist_ok=True)
+
+
+def _temporary_name(target: Path, role: str) -> str:
+    return f".{target.name}.{role}."
+
+
+def remove_leftovers(target: Path) -> None:
+    """Remove the temporary folders that interrupted replace_folder runs left beside `target`; restore
+    the old folder when a run died between its two renames (target gone, old folder still there).
+    Call it holding the folder_lock of target's parent, so that no live run's folders are touched."""
+    parent = target.parent
+    if not parent.is_dir():
+        return
+    for role in (OLD, NEW):
+        for leftover in sorted(parent.glob(_temporary_name(target, role) + "*")):
+            saved = leftover / target.name
+            if role == OLD and saved.is_dir() and not target.exists():
+                os.replace(saved, target)
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Iterable[str] | None = None,
+                   option: str = "--out") -> object:
+    """Fill a new folder by `fill(folder)` and put it in the place of `target`, as one set.
+
+    The new folder is a private temporary one beside `target` (unique name, on the same file system);
+    when `fill` has succeeded, the old `target` is renamed into a private folder, the new one renamed
+    into place and the old one removed. On any error nothing is left behind and `target` is as it was.
+    `only`: the names `fill` writes; an existing `target` holding anything else is refused (a user's
+    folder is not swapped away). Returns what `fill` returns."""
+    target = Path(target)
+    make_folder(target.parent if str(target.parent) else Path("."), option)
+    if target.exists() and not target.is_dir():
+        raise FixtureError(Location(option), f"{target} is a file, not a folder",
+                           f"give a folder for {option} (it is created if missing)")
+    if only is not None and target.is_dir():
+        foreign = sorted(p.name for p in target.iterdir() if p.name not in set(only))
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise FixtureError(Location(option), f"{target} holds files this command did not write: {shown}",
+                               f"give a new or empty folder for {option}, or the folder of an earlier run "
+                               "(it is replaced as a whole)")
+    new = Path(tempfile.mkdtemp(prefix=_temporary_name(target, NEW), dir=target.parent))
+    old = None
+    try:
+        result = fill(new)
+        os.chmod(new, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder a normal mode
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=_temporary_name(target, OLD), dir=target.parent))
+            os.replace(target, old / target.name)
+        os.replace(new, target)
+    except BaseException:
+        if old is not None and (old / target.name).exists() and not target.exists():
+            os.replace(old / target.name, target)
+        shutil.rmtree(new, ignore_errors=True)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return result
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
+@contextmanager
+def folder_lock(folder: str | Path, shared: bool = False) -> Iterator[None]:
+    """Hold an flock on `folder` itself (exclusive to write, shared to read), created if missing for an
+    exclusive lock. The folder is the lock: no lock file is left in it (generated/ is committed)."""
+    folder = Path(folder)
+    if not shared:
+        make_folder(folder)
+    elif not folder.is_dir():
+        yield
+        return
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(descriptor)  # closing releases the lock

@@ -275,3 +275,4 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
     text = "\n".join(lines) + "\n"
     atomic_write(path, lambda temporary: temporary.write_text(text))
     return path
+

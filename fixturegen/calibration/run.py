@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replace_folder
 from .estimator import CalibrationModel, CalibrationResult, NoiseDensities, calibrate
 from ..errors import FixtureError, Location
 from ..model.documents import file_hash
@@ -98,15 +99,25 @@ def _joint_estimate(plan, tests, functions, identifiability, model, result, devi
     return estimate_jointly(tests, functions, model, noise_of(result), start=result, use_priors=priors)
 
 
+#: What `write_outputs` puts in a calibrate output folder (and all that such a folder may hold).
+OUTPUT_FILES = ("calibration.json", "report.md", "residuals_accelerometer.png", "residuals_gyroscope.png")
+
+
 def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = None) -> tuple[Path, Path]:
-    """calibration.json (validated against its schema, with provenance) and report.md with its plots."""
+    """calibration.json (validated against its schema, with provenance) and report.md with its plots,
+    into `out` as one set (atomic.replace_folder): a run killed at any moment leaves the previous run's
+    folder whole, never a mix of the two runs. Returns the final paths of calibration.json and report.md."""
     from .report import provenance, write_calibration_json, write_report
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     origin = provenance(run.plan.station.name, run.plan.name, device_id)
-    write_calibration_json(out / "calibration.json", run.result, run.hashes, run.compensation, run.joint, origin)
-    report = write_report(out, run.result, run.hashes, run.compensation, comparison=run.comparison,
-                          identifiability=run.identifiability, joint=run.joint,
-                          title=f"Calibration: {run.plan.station.name}")
-    return out / "calibration.json", report
+
+    def fill(folder: Path) -> None:
+        write_calibration_json(folder / "calibration.json", run.result, run.hashes, run.compensation, run.joint,
+                               origin)
+        write_report(folder, run.result, run.hashes, run.compensation, comparison=run.comparison,
+                     identifiability=run.identifiability, joint=run.joint,
+                     title=f"Calibration: {run.plan.station.name}")
+
+    replace_folder(out, fill, only=OUTPUT_FILES)
+    return out / "calibration.json", out / "report.md"

@@ -15,7 +15,6 @@ from __future__ import annotations
 import difflib
 import json
 import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -25,6 +24,7 @@ import sympy as sp
 
 from .. import __version__
 from .. import resources
+from ..atomic import folder_lock, make_folder, remove_leftovers, replace_folder
 from ..derivation.derive import OMEGA, StationDerivation, derive_station
 from ..errors import FixtureError, Location
 from ..model.documents import find_stations, load_station
@@ -34,8 +34,6 @@ from .calibrator import calibrator_files, plans_of, unsupported
 from .printer import digits17, lower
 from .spec import station_functions
 
-STAGING_PREFIX = ".fixturegen-staging-"
-PREVIOUS_PREFIX = ".fixturegen-previous-"
 
 
 def _environment() -> jinja2.Environment:
@@ -189,42 +187,26 @@ def resolve_stations(names: list, root: str | Path | None) -> list[Path]:
 
 # --- writing, atomically ------------------------------------------------------------------------
 
-def _recover(out_dir: Path, station: str) -> None:
-    """Finish or undo a swap that an interrupted run left half done."""
-    target, previous = out_dir / station, out_dir / (PREVIOUS_PREFIX + station)
-    if previous.exists():
-        if target.exists():
-            shutil.rmtree(previous)
-        else:
-            previous.rename(target)
-    staging = out_dir / (STAGING_PREFIX + station)
-    if staging.exists():
-        shutil.rmtree(staging)
-
-
 def write_station(out_dir: Path, station: str, files: dict[str, bytes]) -> None:
-    """Write `out_dir/<station>/` so that an interruption leaves the previous files intact.
+    """Write `out_dir/<station>/` as one set: an interruption leaves the previous files intact.
 
-    All files go to a staging folder beside it first (fsynced); only then is the old folder
-    renamed away and the staging folder renamed into place, and the old one removed. A run
-    interrupted between the two renames is repaired by the next one (`_recover`).
+    All files go to a private temporary folder beside it first (fsynced), which then replaces the
+    station folder by rename (atomic.replace_folder); leftovers of interrupted runs are removed first.
+    Hold `folder_lock(out_dir)` around it where other runs may write the same folder (generate does).
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _recover(out_dir, station)
-    staging, target = out_dir / (STAGING_PREFIX + station), out_dir / station
-    previous = out_dir / (PREVIOUS_PREFIX + station)
-    for relative, content in files.items():
-        path = staging / relative
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb") as handle:
-            handle.write(content)
-            handle.flush()
-            os.fsync(handle.fileno())
-    if target.exists():
-        target.rename(previous)
-    staging.rename(target)
-    if previous.exists():
-        shutil.rmtree(previous)
+    def fill(folder: Path) -> None:
+        for relative, content in files.items():
+            path = folder / relative
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(path, "wb") as handle:
+                handle.write(content)
+                handle.flush()
+                os.fsync(handle.fileno())
+
+    target = Path(out_dir) / station
+    make_folder(Path(out_dir))
+    remove_leftovers(target)
+    replace_folder(target, fill)
 
 
 def generate(stations: list[Path], out_dir: Path, plans_root: str | Path | None = None,
@@ -239,8 +221,9 @@ def generate(stations: list[Path], out_dir: Path, plans_root: str | Path | None 
         sd = derive_station(station)
         plans = plans_of(station, plans_root, skipped) if plans_root is not None else []
         rendered.append((sd.station.name, render_station(sd, plans)))
-    for name, files in rendered:
-        write_station(Path(out_dir), name, files)
+    with folder_lock(out_dir):  # concurrent runs into one folder write one after the other
+        for name, files in rendered:
+            write_station(Path(out_dir), name, files)
     return [(name, len(files)) for name, files in rendered]
 
 
@@ -318,7 +301,9 @@ def check(stations: list[Path], out_dir: Path, points: int = 100, plans_root: st
     for path in stations:
         station = load_station(path)
         plans = plans_of(station, plans_root, skipped) if plans_root is not None else []
-        result = check_station(derive_station(station), out_dir, points, plans)
+        derivation = derive_station(station)
+        with folder_lock(out_dir, shared=True):  # not while a generate swaps the folders
+            result = check_station(derivation, out_dir, points, plans)
         ok &= result.ok
         lines.append(result.text())
     return ok, lines

@@ -8,15 +8,13 @@ failed run leaves nothing half-written. Deterministic for a seed: no dates or ru
 from __future__ import annotations
 
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__, resources
+from ..atomic import replace_folder
 from .evaluation import (analytic_values, calibrate_both, correction_rotation,
                          navigate_with_coefficients, schuler_tilt_position, self_aligned_states, shortened_plan,
                          table2_alignments)
@@ -481,10 +479,8 @@ def report_text(res: PaperResults) -> str:
 def write(res: PaperResults, out: str | Path) -> list[Path]:
     """Write report.md and the figures into `out`, atomically (temporary folder, then rename)."""
     out = Path(out)
-    parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+
+    def fill(tmp: Path) -> None:
         plot_sweeps(res.fig6["sweeps"], tmp / "fig6.png",
                     "Fig. 6: correction matrix $C_B^X$ of special45 along each deviation")
         plot_fig8(res.fig8, tmp / "fig8.png")
@@ -494,16 +490,8 @@ def write(res: PaperResults, out: str | Path) -> list[Path]:
                   "Position error at rest, no vibration (special45, initial attitude = true case attitude)")
         plot_velocity(res, tmp / "fig9_velocity.png")
         (tmp / "report.md").write_text(report_text(res) + "\n")
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    replace_folder(out, fill)
     return sorted(out.iterdir())
 
 
