@@ -45,6 +45,11 @@ class FixtureError(Exception):
         return f"{where}{field}{self.problem}{tail}"
 
 
+class UnplacedInputError(ValueError):
+    """Bad input found where no place in a file is known (the estimator: a plan and recording that cannot
+    determine the model). The CLI prints it with the file read last and exits with status 2."""
+
+
 #: The input file read last: what the CLI's last-resort handler names when something unexpected fails.
 _current_input: list[Path | str] = []
 

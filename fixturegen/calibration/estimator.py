@@ -20,6 +20,7 @@ from typing import Iterable, Protocol, Sequence
 
 import numpy as np
 
+from ..errors import UnplacedInputError
 from .imu_model import AccelerometerModel, GyroModel, ImuModel
 
 TRIADS = ("accelerometer", "gyroscope")
@@ -27,7 +28,7 @@ AXES = "xyz"
 K_FORMS = ("full", "lower")
 
 
-class CalibrationError(ValueError):
+class CalibrationError(UnplacedInputError):
     """The data cannot determine the model (a rank problem), or the input is inconsistent."""
 
 

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
 from .. import __version__
-from ..errors import FixtureError, Location
+from ..errors import FixtureError, Location, UnplacedInputError, current_input
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
 
@@ -112,11 +113,15 @@ def cmd_calibrate(args) -> int:
     from ..calibration.estimator import CalibrationModel
     from ..calibration.run import calibrate_plan, write_outputs
     from ..model.plan import load_plan
-    from ..calibration.recording import read_recording
+    from ..calibration.recording import missing_tests_note, read_recording
     from ..calibration.report import summary_text
 
     plan = load_plan(args.plan)
-    recording = read_recording(args.recording, plan=plan)
+    recording = read_recording(args.recording, plan=plan, allow_missing_tests=args.allow_missing_tests)
+    if recording.missing_tests:
+        print(f"fixturegen: {args.recording}: {missing_tests_note(recording.missing_tests, plan.name)}; "
+              "calibrating without " + ("them" if len(recording.missing_tests) > 1 else "it") + " (--allow-missing-tests)",
+              file=sys.stderr)
     model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
     run = calibrate_plan(plan, recording, model, compensation=not args.no_compensation,
                          estimate_deviations=args.estimate_deviations,
@@ -279,6 +284,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--gyroscope-K", choices=["full", "lower"], default="full")
     p.add_argument("--K2", action="store_true", help="estimate the accelerometer quadratic term")
     p.add_argument("--G", action="store_true", help="estimate the gyro g-sensitivity")
+    p.add_argument("--allow-missing-tests", action="store_true",
+                   help="calibrate from a recording that lacks some of the plan's tests (they are listed)")
     p.add_argument("--progress", action="store_true", default=None,
                    help="progress bar over the tests (default: on a terminal, for long recordings)")
     p.add_argument("--device-id", metavar="ID", help="serial number of the INS, written into calibration.json")
@@ -316,6 +323,12 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except FixtureError as error:
         print(f"fixturegen: {error.format()}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # `fixturegen ... | head`: the reader left; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAIL
+    except UnplacedInputError as error:
+        print(f"fixturegen: {current_input() or args.command}: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as error:  # noqa: BLE001  (last resort: one line, not a traceback)
         if args.debug:

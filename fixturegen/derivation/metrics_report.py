@@ -71,11 +71,24 @@ def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
         plt.close(fig)
 
 
+def _require_constant_correction(fd) -> None:
+    """The metrics are numbers of one matrix: a correction that changes with a table angle has none."""
+    angles = sorted(s.name for s in fd.C_B_X.free_symbols - set(fd.deviation_symbols))
+    if angles:
+        fixture = fd.fixture
+        raise FixtureError(fixture.chain[0].location,
+                           f"the correction C_B_X of {fixture.name!r} depends on {', '.join(angles)} (a deviation "
+                           "before the index rotation in the chain): it has no single trace, norm or angle",
+                           "evaluate it at given angles with 'fixturegen eval FILE --set index=30deg', or put the "
+                           "deviations after the index rotation")
+
+
 def metrics_command(document, derivation, args) -> int:
     station = document if document.kind == "station" else None
     fd = derivation.fixture if station else derivation
     fixture = fd.fixture
     names = {d.name: d.symbol for d in fixture.deviations}
+    _require_constant_correction(fd)
     sweeps_requested = [parse_sweep(text, names) for text in (args.sweep or [])]
     if args.plot and not sweeps_requested:
         raise FixtureError(Location("--plot"), "nothing to plot", "add --sweep NAME=FROM:TO")
