@@ -39,13 +39,14 @@ def read_text(path: Path, referenced_from: Location | None = None, limit: int = 
     Devices, FIFOs and sockets are refused before they are opened (/dev/zero never ends, a FIFO
     blocks); /proc files claim size 0, so the size is checked on what is read, not on stat."""
     where = referenced_from or Location(path)
+    it = f"{path} is" if referenced_from else "this is"  # the location names the file given on the command line
     note_input(path)
     try:
         info = os.stat(path)
         if stat.S_ISDIR(info.st_mode):
-            raise FixtureError(where, f"{path} is a folder", f"give {what}")
+            raise FixtureError(where, f"{it} a folder", f"give {what}")
         if not stat.S_ISREG(info.st_mode):
-            raise FixtureError(where, f"{path} is not a regular file (a device, FIFO or socket)", f"give {what}")
+            raise FixtureError(where, f"{it} not a regular file (a device, FIFO or socket)", f"give {what}")
         with open(path, "rb") as handle:
             data = handle.read(limit + 1)
     except FileNotFoundError:
@@ -55,7 +56,7 @@ def read_text(path: Path, referenced_from: Location | None = None, limit: int = 
     except OSError as exc:
         raise FixtureError(where, f"cannot read {path}: {exc.strerror or exc}", f"give {what}") from None
     if len(data) > limit:
-        raise FixtureError(where, f"{path} is larger than {limit:,} bytes",
+        raise FixtureError(where, f"{it} larger than {limit:,} bytes",
                            f"give {what} of at most {limit:,} bytes (docs/fixture-format.md, limits)")
     try:
         return data.decode("utf-8")
