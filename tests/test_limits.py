@@ -403,6 +403,7 @@ def test_concurrent_generate_runs_serialise(tmp_path):
     one version (what `check` would see), never a missing folder or a mix; no temporaries remain."""
     from fixturegen.atomic import folder_lock
 
+    _write_versions(str(tmp_path), 0, 1)
     context = multiprocessing.get_context("fork")
     writers = [context.Process(target=_write_versions, args=(str(tmp_path), v, 15)) for v in (1, 2)]
     for writer in writers:
@@ -412,12 +413,12 @@ def test_concurrent_generate_runs_serialise(tmp_path):
         while any(w.is_alive() for w in writers):
             with folder_lock(tmp_path, shared=True):
                 folder = tmp_path / "station" / "c"
-                if folder.is_dir():
-                    contents = {p.read_bytes() for p in folder.iterdir()}
-                    assert len(list(folder.iterdir())) == 40 and len(contents) == 1, "a mixed or partial set"
-                    seen |= contents
+                assert folder.is_dir(), "the station folder is missing"
+                contents = {p.read_bytes() for p in folder.iterdir()}
+                assert len(list(folder.iterdir())) == 40 and len(contents) == 1, "a mixed or partial set"
+                seen |= contents
         for writer in writers:
             writer.join()
     assert [w.exitcode for w in writers] == [0, 0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["station"]
-    assert seen  # the reader did look while the writers ran
+    assert len(seen) > 1  # the reader did look while the writers ran
