@@ -36,6 +36,8 @@ def atomic_write_all(writers: Mapping[Path, object]) -> None:
         for path, write in writers.items():
             path = Path(path)
             make_folder(path.parent)
+            if path.is_dir():
+                raise FixtureError(Location(path), "this is a folder", "give the name of a file to write")
             handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
             os.close(handle)
             temporaries[path] = Path(temporary)

@@ -422,3 +422,32 @@ def test_concurrent_generate_runs_serialise(tmp_path):
     assert [w.exitcode for w in writers] == [0, 0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["station"]
     assert len(seen) > 1  # the reader did look while the writers ran
+
+
+# --- command-line values found by the fuzzing of issue 11 ----------------------------------------
+
+def test_metrics_sweep_of_fewer_than_two_points(run_cli, tmp_path):
+    err = refused(run_cli, tmp_path, "metrics", STATIONS / "special45.yaml", "--sweep", "alpha2=-1deg:1deg",
+                  "--steps", "0")
+    assert err == "fixturegen: --steps: 0 points per sweep; give at least 2, e.g. --steps 201\n"
+
+
+def test_metrics_plot_naming_a_folder(run_cli, tmp_path):
+    (tmp_path / "plots").mkdir()
+    err = refused(run_cli, tmp_path, "metrics", STATIONS / "special45.yaml", "--sweep", "alpha2=-1deg:1deg",
+                  "--plot", tmp_path / "plots")
+    assert err == f"fixturegen: {tmp_path / 'plots'}: this is a folder; give the name of a file to write\n"
+    assert list((tmp_path / "plots").iterdir()) == []
+
+
+def test_negative_seed(run_cli, tmp_path):
+    err = refused(run_cli, tmp_path, "simulate", STANDARD_FLAT, "--truth", TRUTHS / "industrial.yaml",
+                  "--out", tmp_path / "sim", "--seed", "-1")
+    assert err == "fixturegen: --seed: seed -1 is out of range; give a whole number from 0 to 2^128 - 1\n"
+
+
+def test_binary_file_given_as_a_csv_recording(run_cli, tmp_path):
+    path = write(tmp_path, "r.csv", b"\x7fELF\x02\x01\x01\x00" + bytes(range(256)) * 4)
+    err = refused(run_cli, tmp_path, "calibrate", STANDARD_FLAT, path, "--out", tmp_path / "out")
+    assert err.startswith(f"fixturegen: {path}:1:1: '\\x7fELF\\x02\\x01\\x01\\x00") and "unknown column" in err
+    assert err.isascii() or all(c.isprintable() for c in err.strip()), err

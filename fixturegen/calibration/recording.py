@@ -208,6 +208,7 @@ def _read_csv(path: Path) -> _Table:
     body = body.rstrip(b"\n")
     width = len(names)
     table = _Table(path, names, {}, None, body, header_columns)
+    _check_column_names(table)
     if not body:
         table.newlines = np.empty(0, dtype=np.int64)
         table.data = {name: np.empty(0) for name in names}
@@ -307,16 +308,25 @@ def _integer_ids(path: Path, array: np.ndarray) -> np.ndarray:
     return array.astype(np.int64, copy=False)
 
 
-def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
-    names = table.names
+def _check_column_names(table: _Table) -> set[str]:
+    """Known names, each once (before a CSV body is parsed: a binary file fails here, not in its rows)."""
     seen = set()
-    for name in names:
+    for name in table.names:
         if name not in ALL_COLUMNS:
-            raise FixtureError(table.header_location(name), f"unknown column {name!r}",
+            shown = repr(name[:40]) + ("..." if len(name) > 40 else "")  # a binary file's bytes, escaped
+            where = table.header_location(name)
+            field_name = name if name.isprintable() and len(name) <= 40 else shown
+            raise FixtureError(Location(where.path, where.line, where.column, field_name), f"unknown column {shown}",
                                f"valid columns: {', '.join(ALL_COLUMNS)}")
         if name in seen:
             raise FixtureError(table.header_location(name), f"duplicate column {name!r}", "give each column once")
         seen.add(name)
+    return seen
+
+
+def _check_columns(table: _Table) -> tuple[dict[str, list[str]], bool, bool]:
+    names = table.names
+    seen = _check_column_names(table)
     for name in BASE_COLUMNS:
         if name not in seen:
             raise FixtureError(table.header_row(),

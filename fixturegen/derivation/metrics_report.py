@@ -89,6 +89,8 @@ def metrics_command(document, derivation, args) -> int:
     fixture = fd.fixture
     names = {d.name: d.symbol for d in fixture.deviations}
     _require_constant_correction(fd)
+    if args.steps < 2:
+        raise FixtureError(Location("--steps"), f"{args.steps} points per sweep", "give at least 2, e.g. --steps 201")
     sweeps_requested = [parse_sweep(text, names) for text in (args.sweep or [])]
     if args.plot and not sweeps_requested:
         raise FixtureError(Location("--plot"), "nothing to plot", "add --sweep NAME=FROM:TO")
