@@ -66,19 +66,46 @@ def _temporary_name(target: Path, role: str) -> str:
     return f".{target.name}.{role}."
 
 
+def _claim(folder: Path) -> int | None:
+    """An exclusive flock on a temporary folder, held by the run that uses it: a descriptor, or None
+    when another live process holds it. A folder nobody holds is a dead run's leftover."""
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(descriptor)
+        return None
+    return descriptor
+
+
 def remove_leftovers(target: Path) -> None:
-    """Remove the temporary folders that interrupted replace_folder runs left beside `target`; restore
-    the old folder when a run died between its two renames (target gone, old folder still there).
-    Call it holding the folder_lock of target's parent, so that no live run's folders are touched."""
+    """Remove the temporary folders that killed replace_folder runs left beside `target`; restore the
+    old folder when a run died between its two renames (target gone, old folder still there). The
+    folders of live runs are locked by them (`_claim`) and left alone."""
     parent = target.parent
     if not parent.is_dir():
         return
     for role in (OLD, NEW):
         for leftover in sorted(parent.glob(_temporary_name(target, role) + "*")):
-            saved = leftover / target.name
-            if role == OLD and saved.is_dir() and not target.exists():
-                os.replace(saved, target)
-            shutil.rmtree(leftover, ignore_errors=True)
+            descriptor = _claim(leftover)
+            if descriptor is None:
+                continue
+            try:
+                saved = leftover / target.name
+                if role == OLD and saved.is_dir() and not target.exists():
+                    os.replace(saved, target)
+                shutil.rmtree(leftover, ignore_errors=True)
+            finally:
+                os.close(descriptor)
+
+
+def _private_folder(target: Path, role: str) -> tuple[Path, int]:
+    """A new temporary folder beside `target`, locked by this run until the descriptor is closed."""
+    folder = Path(tempfile.mkdtemp(prefix=_temporary_name(target, role), dir=target.parent))
+    return folder, _claim(folder)
 
 
 def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Iterable[str] | None = None,
@@ -87,7 +114,8 @@ def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Ite
 
     The new folder is a private temporary one beside `target` (unique name, on the same file system);
     when `fill` has succeeded, the old `target` is renamed into a private folder, the new one renamed
-    into place and the old one removed. On any error nothing is left behind and `target` is as it was.
+    into place and the old one removed. On any error nothing is left behind and `target` is as it was;
+    a run killed outright leaves its folders to the next run, which removes them (remove_leftovers).
     `only`: the names `fill` writes; an existing `target` holding anything else is refused (a user's
     folder is not swapped away). Returns what `fill` returns."""
     target = Path(target)
@@ -95,6 +123,7 @@ def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Ite
     if target.exists() and not target.is_dir():
         raise FixtureError(Location(option), f"{target} is a file, not a folder",
                            f"give a folder for {option} (it is created if missing)")
+    remove_leftovers(target)
     if only is not None and target.is_dir():
         foreign = sorted(p.name for p in target.iterdir() if p.name not in set(only))
         if foreign:
@@ -102,15 +131,17 @@ def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Ite
             raise FixtureError(Location(option), f"{target} holds files this command did not write: {shown}",
                                f"give a new or empty folder for {option}, or the folder of an earlier run "
                                "(it is replaced as a whole)")
-    new = Path(tempfile.mkdtemp(prefix=_temporary_name(target, NEW), dir=target.parent))
-    old = None
+    new, new_lock = _private_folder(target, NEW)
+    old = old_lock = None
     try:
         result = fill(new)
         os.chmod(new, 0o777 & ~_umask())  # mkdtemp makes 0700; give the folder a normal mode
         if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=_temporary_name(target, OLD), dir=target.parent))
+            old, old_lock = _private_folder(target, OLD)
             os.replace(target, old / target.name)
         os.replace(new, target)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         if old is not None and (old / target.name).exists() and not target.exists():
             os.replace(old / target.name, target)
@@ -118,8 +149,10 @@ def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Ite
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
         raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        for descriptor in (new_lock, old_lock):
+            if descriptor is not None:
+                os.close(descriptor)
     return result
 
 

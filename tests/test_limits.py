@@ -387,6 +387,28 @@ def test_swap_interrupted_between_the_renames_is_repaired(tmp_path):
     assert [p.name for p in (tmp_path / "flat").iterdir()] == ["new.c"]
 
 
+def test_leftovers_of_killed_runs_are_removed_and_live_ones_kept(tmp_path):
+    """A run killed outright (SIGKILL: no clean-up) leaves `.out.new.*`; the next run removes it. A
+    folder that a live run holds (its flock) is left alone, so parallel runs do not break each other."""
+    import fcntl
+
+    from fixturegen.atomic import replace_folder
+
+    (tmp_path / ".out.new.dead0001").mkdir()
+    write(tmp_path / ".out.new.dead0001", "calibration.json", "")  # the 0-byte file of the issue
+    live = tmp_path / ".out.new.live0001"
+    live.mkdir()
+    holder = os.open(live, os.O_RDONLY)
+    fcntl.flock(holder, fcntl.LOCK_EX)  # as the live run's replace_folder holds it
+    try:
+        replace_folder(tmp_path / "out", lambda folder: write(folder, "calibration.json", "{}\n"))
+        assert sorted(p.name for p in tmp_path.iterdir()) == [".out.new.live0001", "out"]
+    finally:
+        os.close(holder)
+    replace_folder(tmp_path / "out", lambda folder: write(folder, "calibration.json", "{}\n"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
 def _write_versions(out: str, version: int, rounds: int) -> None:
     """One 'generate' run after another: version `version` of a 40-file station, `rounds` times."""
     from fixturegen.atomic import folder_lock

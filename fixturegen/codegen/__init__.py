@@ -24,7 +24,7 @@ import sympy as sp
 
 from .. import __version__
 from .. import resources
-from ..atomic import folder_lock, make_folder, remove_leftovers, replace_folder
+from ..atomic import folder_lock, replace_folder
 from ..derivation.derive import OMEGA, StationDerivation, derive_station
 from ..errors import FixtureError, Location
 from ..model.documents import find_stations, load_station
@@ -191,7 +191,7 @@ def write_station(out_dir: Path, station: str, files: dict[str, bytes]) -> None:
     """Write `out_dir/<station>/` as one set: an interruption leaves the previous files intact.
 
     All files go to a private temporary folder beside it first (fsynced), which then replaces the
-    station folder by rename (atomic.replace_folder); leftovers of interrupted runs are removed first.
+    station folder by rename (atomic.replace_folder), which removes the leftovers of killed runs first.
     Hold `folder_lock(out_dir)` around it where other runs may write the same folder (generate does).
     """
     def fill(folder: Path) -> None:
@@ -203,10 +203,7 @@ def write_station(out_dir: Path, station: str, files: dict[str, bytes]) -> None:
                 handle.flush()
                 os.fsync(handle.fileno())
 
-    target = Path(out_dir) / station
-    make_folder(Path(out_dir))
-    remove_leftovers(target)
-    replace_folder(target, fill)
+    replace_folder(Path(out_dir) / station, fill)
 
 
 def generate(stations: list[Path], out_dir: Path, plans_root: str | Path | None = None,
