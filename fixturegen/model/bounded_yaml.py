@@ -5,8 +5,8 @@ ruamel.yaml alone is not enough for hostile files: its composer recurses once pe
 (RecursionError), its scanner slows down with deep flow nesting, aliases share nodes so that a
 "billion laughs" file loads quickly but expands to 10^9 nodes in whatever walks it, and a control
 character raises a ReaderError that is not a MarkedYAMLError. So the text is read with a size
-limit from regular files only, its events are checked first (nesting depth, nodes with aliases
-expanded; the parser itself is iterative), and only then is it composed.
+limit from regular files only, and each parser event is checked as the composer takes it
+(nesting depth, nodes with aliases expanded) before the composer recurses into it.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from pathlib import Path
 from ruamel.yaml import YAML
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent, ScalarEvent
+from ruamel.yaml.parser import RoundTripParser
 from ruamel.yaml.reader import ReaderError
 
 from ..errors import FixtureError, Location, note_input
@@ -93,46 +94,68 @@ def _yaml_error(exc: YAMLError, text: str, path: Path) -> FixtureError:
     return FixtureError(Location(path), f"YAML error: {exc}", "fix the YAML syntax")
 
 
-def _check_events(yaml: YAML, text: str, path: Path) -> None:
-    """Nesting depth and alias-expanded node count, from the event stream (no composition)."""
-    depth, nodes = 0, 0
-    sizes: dict[str, int] = {}  # anchor -> nodes of the anchored node, its aliases expanded
-    open_collections: list[tuple[str | None, int]] = []  # (anchor, nodes before it began)
-    for event in yaml.parse(text):
-        if isinstance(event, (ScalarEvent, CollectionStartEvent)):
-            nodes += 1
-            if isinstance(event, ScalarEvent):
-                if event.anchor:
-                    sizes[event.anchor] = 1
-            else:
-                depth += 1
-                if depth > MAX_NESTING:
-                    mark = event.start_mark
-                    raise FixtureError(Location(path, mark.line + 1, mark.column + 1),
-                                       f"mappings and lists nested more than {MAX_NESTING} deep",
-                                       "flatten the structure (docs/fixture-format.md, limits)")
-                open_collections.append((event.anchor, nodes - 1))
+class _EventLimits:
+    """Nesting depth and alias-expanded node count, kept up to date event by event."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.depth = self.nodes = 0
+        self.sizes: dict[str, int] = {}  # anchor -> nodes of the anchored node, its aliases expanded
+        self.open: list[tuple[str | None, int]] = []  # collections begun: (anchor, nodes before)
+
+    def account(self, event) -> None:
+        if isinstance(event, ScalarEvent):
+            self.nodes += 1
+            if event.anchor:
+                self.sizes[event.anchor] = 1
+        elif isinstance(event, CollectionStartEvent):
+            self.nodes += 1
+            self.depth += 1
+            if self.depth > MAX_NESTING:
+                raise FixtureError(self._where(event), f"mappings and lists nested more than {MAX_NESTING} deep",
+                                   "flatten the structure (docs/fixture-format.md, limits)")
+            self.open.append((event.anchor, self.nodes - 1))
         elif isinstance(event, CollectionEndEvent):
-            depth -= 1
-            anchor, before = open_collections.pop()
+            self.depth -= 1
+            anchor, before = self.open.pop()
             if anchor:
-                sizes[anchor] = nodes - before
+                self.sizes[anchor] = self.nodes - before
         elif isinstance(event, AliasEvent):
-            nodes += sizes.get(event.anchor, 1)
-        if nodes > MAX_NODES:
-            mark = event.start_mark
-            raise FixtureError(Location(path, mark.line + 1, mark.column + 1),
-                               f"more than {MAX_NODES:,} YAML nodes" + (" with aliases expanded" if sizes else ""),
+            self.nodes += self.sizes.get(event.anchor, 1)
+        if self.nodes > MAX_NODES:
+            raise FixtureError(self._where(event), f"more than {MAX_NODES:,} YAML nodes"
+                               + (" with aliases expanded" if self.sizes else ""),
                                "give a smaller file; aliases (*name) count once per use "
                                "(docs/fixture-format.md, limits)")
 
+    def _where(self, event) -> Location:
+        mark = event.start_mark
+        return Location(self.path, mark.line + 1, mark.column + 1)
+
+
+def _bounded_parser(path: Path) -> type:
+    """ruamel's round-trip parser, checking each event as the composer takes it: the check runs before
+    the composer recurses into a collection, and the parser itself is iterative (one pass, no recursion)."""
+
+    class BoundedParser(RoundTripParser):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.limits = _EventLimits(path)
+
+        def get_event(self):
+            event = super().get_event()
+            self.limits.account(event)
+            return event
+
+    return BoundedParser
+
 
 def load_yaml(text: str, path: Path):
-    """Compose YAML text (round trip: line numbers kept) after the checks above; FixtureError on bad input."""
+    """Compose YAML text (round trip: line numbers kept) within the limits; FixtureError on bad input."""
     yaml = YAML(typ="rt")
     yaml.preserve_quotes = True
+    yaml.Parser = _bounded_parser(path)
     try:
-        _check_events(yaml, text, path)
         return yaml.load(text)
     except YAMLError as exc:
         raise _yaml_error(exc, text, path) from None
