@@ -23,7 +23,7 @@ from ruamel.yaml import YAML
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from fixturegen.bounded_yaml import MAX_NODES, MAX_YAML_BYTES, read_yaml  # noqa: E402
+from fixturegen.model.bounded_yaml import MAX_NODES, MAX_YAML_BYTES, read_yaml  # noqa: E402
 from fixturegen.errors import FixtureError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,7 +65,8 @@ def hostile_files(folder: Path) -> dict[str, Path]:
         "10^4 nested '- '": "a:\n  " + "- " * 10_000 + "x\n",
         "billion laughs": "\n".join(lines) + "\ndeviations: *a9\n",
         "1 MB of comments": ("# " + "x" * 97 + "\n") * (MAX_YAML_BYTES // 100 + 1),
-        "deviations up to the node limit (refused)": "deviations:\n" + "".join(deviation.format(i) for i in range(5000)),
+        "5000 deviations, over the node limit (refused)":
+            "deviations:\n" + "".join(deviation.format(i) for i in range(5000)),
         f"{legal} deviations, just under the node limit (loaded)":
             "deviations:\n" + "".join(deviation.format(i) for i in range(legal)),
     }

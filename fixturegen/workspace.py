@@ -53,6 +53,11 @@ class Workspace:
         return documents_below(self.fixtures, kinds)
 
 
+#: How much of a file documents_below reads for its `kind:` line: a YAML file's size limit
+#: (model.bounded_yaml.MAX_YAML_BYTES), so that a huge file under the root costs no more than that.
+_KIND_SEARCH_BYTES = 1_000_000
+
+
 def documents_below(root: Path, kinds) -> list[Path]:
     """YAML files below `root` whose top-level `kind:` line names one of `kinds`, sorted by path.
 
@@ -60,8 +65,11 @@ def documents_below(root: Path, kinds) -> list[Path]:
     that cannot be read as text is not a document of any kind."""
     found = []
     for path in sorted(Path(root).rglob("*.yaml")):
+        if not path.is_file():  # a FIFO or device named *.yaml would block or never end
+            continue
         try:
-            text = path.read_text(encoding="utf-8")
+            with open(path, "rb") as handle:  # bounded: a larger file is refused when it is loaded
+                text = handle.read(_KIND_SEARCH_BYTES).decode("utf-8")
         except (OSError, UnicodeDecodeError):
             continue
         match = _KIND.search(text)

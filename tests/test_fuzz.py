@@ -2,10 +2,10 @@
 few bytes deleted, inserted, replaced or lines repeated is read by the command that reads it, and
 every run ends with exit 0, 1 or 2, no traceback, within a time bound.
 
-The quick variant runs in the suite on a fixed sequence of examples (derandomized: the same cases
-on every machine); the `slow` variant (left out by `make quick`) runs 200 random ones. Expression-level bombs
-(`9^999999999`, numbers of 10^5 digits) are left to the expression tests: the tokens here are the
-YAML-level and value-level ones of issue 11.
+The quick variant runs on a fixed sequence of examples (derandomized: the same cases on every
+machine); the `slow` variant (left out by `make quick`) runs 200 random ones. Expression-level
+bombs (`9^999999999`, numbers of 10^5 digits) are left to the expression tests: the tokens here
+are the YAML-level and value-level ones of issue 11.
 """
 
 from __future__ import annotations
@@ -83,8 +83,8 @@ def run(tree: Path, relative: Path, text: str) -> tuple[int, str]:
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
     folder = relative.parts[1] if len(relative.parts) > 2 else ""
     if folder in ("plans", "truth"):  # loading is what reads them; simulate/calibrate only add arithmetic
-        from fixturegen.plan import load_plan
-        from fixturegen.simulate import load_truth
+        from fixturegen.model.plan import load_plan
+        from fixturegen.calibration.simulate import load_truth
 
         try:
             (load_plan if folder == "plans" else load_truth)(path)

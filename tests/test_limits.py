@@ -97,7 +97,7 @@ def test_fifo_is_refused_without_blocking(run_cli, tmp_path):
 
 
 def test_file_larger_than_the_limit(run_cli, tmp_path):
-    from fixturegen.bounded_yaml import MAX_YAML_BYTES
+    from fixturegen.model.bounded_yaml import MAX_YAML_BYTES
 
     comments = "# " + "x" * 97 + "\n"
     path = write(tmp_path, "f.yaml", FLAT + comments * (MAX_YAML_BYTES // len(comments) + 1))
@@ -127,7 +127,7 @@ def test_billion_laughs_alias_bomb(run_cli, tmp_path):
 
 
 def test_aliases_within_the_limit_still_load(tmp_path):
-    from fixturegen.model import load
+    from fixturegen.model.documents import load
 
     text = FLAT.replace("    range: [-3 deg, 3 deg]", "    range: &span [-3 deg, 3 deg]")
     assert load(write(tmp_path, "f.yaml", text)).deviations[0].name == "alpha"
@@ -182,12 +182,12 @@ def test_metrics_of_a_correction_that_depends_on_index(run_cli, tmp_path):
 # --- the last-resort handler ----------------------------------------------------------------
 
 def test_unexpected_exception_is_one_line_with_exit_3(run_cli, tmp_path, monkeypatch):
-    import fixturegen.derive
+    import fixturegen.derivation.derive
 
     def broken(document):
         raise RuntimeError("something nobody expected")
 
-    monkeypatch.setattr(fixturegen.derive, "derive", broken)
+    monkeypatch.setattr(fixturegen.derivation.derive, "derive", broken)
     path = write(tmp_path, "f.yaml", FLAT)
     status, out, err = run_cli("verify", path)
     assert status == 3 and "Traceback" not in err and err.count("\n") == 1, err
@@ -202,8 +202,8 @@ def test_unexpected_exception_is_one_line_with_exit_3(run_cli, tmp_path, monkeyp
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
     """A simulated recording of the standard flat plan (22 tests) as its column arrays."""
-    from fixturegen.plan import load_plan
-    from fixturegen.simulate import load_truth, run
+    from fixturegen.model.plan import load_plan
+    from fixturegen.calibration.simulate import load_truth, run
 
     out = tmp_path_factory.mktemp("sim")
     run(load_plan(STANDARD_FLAT), load_truth(TRUTHS / "industrial.yaml"), 0, out)
@@ -282,7 +282,7 @@ def test_allow_missing_tests_lists_them(run_cli, tmp_path, recording):
 
 
 def test_static_test_shorter_than_planned(run_cli, tmp_path, recording):
-    from fixturegen.plan import load_plan
+    from fixturegen.model.plan import load_plan
 
     plan = load_plan(STANDARD_FLAT)
     test = plan.test(2)
@@ -297,8 +297,8 @@ def test_static_test_shorter_than_planned(run_cli, tmp_path, recording):
 
 
 def test_static_test_within_one_percent_is_accepted(tmp_path, recording):
-    from fixturegen.plan import load_plan
-    from fixturegen.recording import read_recording
+    from fixturegen.model.plan import load_plan
+    from fixturegen.calibration.recording import read_recording
 
     ids = recording["test_id"]
     rows = np.flatnonzero(ids == 2)
@@ -333,13 +333,13 @@ def test_calibrate_refuses_a_folder_of_other_files(run_cli, tmp_path, recording)
 
 
 def test_calibrate_replaces_its_outputs_as_a_set(run_cli, tmp_path, recording, monkeypatch):
-    from fixturegen import report
+    from fixturegen.calibration import report, run
 
     np.savez(tmp_path / "r.npz", **recording)
     out = tmp_path / "out"
     assert run_cli("calibrate", STANDARD_FLAT, tmp_path / "r.npz", "--out", out)[0] == 0
     first = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert sorted(first) == sorted(report.OUTPUT_FILES)
+    assert sorted(first) == sorted(run.OUTPUT_FILES)
 
     def killed(*args, **kwargs):  # the second run dies after calibration.json, while plotting
         raise KeyboardInterrupt

@@ -290,7 +290,8 @@ def simulate(plan: Plan, truth: Truth, seed: int, transition_s: float = 10.0, pr
     from tqdm import tqdm
 
     if not 0 <= seed < 2 ** 128:  # what numpy's seed sequence takes
-        raise FixtureError(Location("--seed"), f"seed {seed} is out of range", "give a whole number from 0 to 2^128 - 1")
+        raise FixtureError(Location("--seed"), f"seed {seed} is out of range",
+                           "give a whole number from 0 to 2^128 - 1")
     rng = np.random.default_rng(seed)
     dt = plan.dt
     increments = truth.output == "increments"

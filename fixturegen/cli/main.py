@@ -119,9 +119,9 @@ def cmd_calibrate(args) -> int:
     plan = load_plan(args.plan)
     recording = read_recording(args.recording, plan=plan, allow_missing_tests=args.allow_missing_tests)
     if recording.missing_tests:
+        them = "them" if len(recording.missing_tests) > 1 else "it"
         print(f"fixturegen: {args.recording}: {missing_tests_note(recording.missing_tests, plan.name)}; "
-              "calibrating without " + ("them" if len(recording.missing_tests) > 1 else "it") + " (--allow-missing-tests)",
-              file=sys.stderr)
+              f"calibrating without {them} (--allow-missing-tests)", file=sys.stderr)
     model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
     run = calibrate_plan(plan, recording, model, compensation=not args.no_compensation,
                          estimate_deviations=args.estimate_deviations,
