@@ -68,19 +68,22 @@ def simulate(plan, truth, seed: int = 0):
     return simulate_plan(plan, truth, seed)
 
 
-def read_recording(path: PathLike, plan=None):
-    """Read and check a CSV or NPZ recording (with a plan: its tests and sample rate too)."""
+def read_recording(path: PathLike, plan=None, allow_missing_tests: bool = False):
+    """Read and check a CSV or NPZ recording (with a plan: its tests, sample rate and static durations
+    too; every planned test must be there unless `allow_missing_tests`, then `.missing_tests` lists them)."""
     from .calibration.recording import read_recording as read
 
-    return read(path, plan=load_plan(plan) if isinstance(plan, (str, Path)) else plan)
+    return read(path, plan=load_plan(plan) if isinstance(plan, (str, Path)) else plan,
+                allow_missing_tests=allow_missing_tests)
 
 
-def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None):
+def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None, allow_missing_tests: bool = False):
     """A recording from numpy arrays named as the file columns (time_s, test_id, acc_x, ..., gyr_z), with
     every check of read_recording."""
     from .calibration.recording import recording_from_arrays as from_arrays
 
-    return from_arrays(columns, plan=load_plan(plan) if isinstance(plan, (str, Path)) else plan)
+    return from_arrays(columns, plan=load_plan(plan) if isinstance(plan, (str, Path)) else plan,
+                       allow_missing_tests=allow_missing_tests)
 
 
 def write_recording(path: PathLike, recording) -> None:

@@ -35,7 +35,7 @@ def atomic_write_all(writers: Mapping[Path, object]) -> None:
     try:
         for path, write in writers.items():
             path = Path(path)
-            make_folder(path.parent)
+            path.parent.mkdir(parents=True, exist_ok=True)  # OSError, as callers with a cache expect
             if path.is_dir():
                 raise FixtureError(Location(path), "this is a folder", "give the name of a file to write")
             handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -52,14 +52,19 @@ def atomic_write_all(writers: Mapping[Path, object]) -> None:
         raise
 
 
-def make_folder(folder: Path, option: str = "--out") -> None:
-    """mkdir -p, with an exit-2 error (not FileExistsError) when the name is taken by a file."""
+def check_folder_name(folder: Path, option: str = "--out") -> None:
+    """An exit-2 error (not FileExistsError later) when `folder` or a parent of it is a file."""
     folder = Path(folder)
     for part in (folder, *folder.parents):
         if part.exists() and not part.is_dir():
             raise FixtureError(Location(option), f"{part} is a file, not a folder",
                                f"give a folder for {option} (it is created if missing)")
-    folder.mkdir(parents=True, exist_ok=True)
+
+
+def make_folder(folder: Path, option: str = "--out") -> None:
+    """mkdir -p, after check_folder_name."""
+    check_folder_name(folder, option)
+    Path(folder).mkdir(parents=True, exist_ok=True)
 
 
 def _temporary_name(target: Path, role: str) -> str:

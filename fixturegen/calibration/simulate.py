@@ -29,7 +29,7 @@ from ..errors import FixtureError, Location
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
 from ..model.documents import _chain
 from ..model.plan import DEFAULT_MOUNTING, Plan
-from ..atomic import atomic_write_all
+from ..atomic import atomic_write_all, check_folder_name
 from .recording import Recording, write_recording
 from .reference import ReferenceModel
 from ..quadrature import GL_NODES, GL_WEIGHTS
@@ -378,6 +378,7 @@ def run(plan: Plan, truth: Truth, seed: int, out_dir: str | Path, csv: bool = Fa
     first: an error leaves no half-written file behind.
     """
     out_dir = Path(out_dir)
+    check_folder_name(out_dir)  # before the simulation: --out naming a file is an input error, found at once
     recording = simulate(plan, truth, seed, progress=progress)
     record = truth_record(plan, truth, seed)  # no run time or date in it: the same seed, the same bytes
     text = json.dumps(record, indent=2) + "\n"
