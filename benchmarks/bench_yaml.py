@@ -85,17 +85,20 @@ def main() -> None:
     shipped = sorted(p for folder in ("fixtures", "examples") for p in (ROOT / folder).rglob("*.yaml"))
     print(f"1. shipped files, median of {args.repeat} (wall / CPU, ms)")
     print(f"{'file':<44}{'bytes':>7}{'baseline':>18}{'bounded':>18}{'ratio':>7}")
-    total_base = total_bounded = 0.0
+    total_base = total_bounded = total_base_cpu = total_bounded_cpu = 0.0
     for path in shipped:
         assert baseline(path) == read_yaml(path)  # the same document, before anything is timed
         base, base_cpu = timed(lambda: baseline(path), args.repeat)
         bounded, bounded_cpu = timed(lambda: read_yaml(path), args.repeat)
         total_base += base
         total_bounded += bounded
+        total_base_cpu += base_cpu
+        total_bounded_cpu += bounded_cpu
         print(f"{str(path.relative_to(ROOT)):<44}{path.stat().st_size:>7}{base * 1e3:>10.2f} /{base_cpu * 1e3:>6.2f}"
               f"{bounded * 1e3:>10.2f} /{bounded_cpu * 1e3:>6.2f}{bounded / base:>7.2f}")
-    print(f"{'all files':<51}{total_base * 1e3:>10.2f}{'':>8}{total_bounded * 1e3:>10.2f}{'':>7}"
-          f"{total_bounded / total_base:>7.2f}")
+    print(f"{'all files (ratio of wall times)':<51}{total_base * 1e3:>10.2f} /{total_base_cpu * 1e3:>6.2f}"
+          f"{total_bounded * 1e3:>10.2f} /{total_bounded_cpu * 1e3:>6.2f}{total_bounded / total_base:>7.2f}")
+    print(f"{'all files (ratio of CPU times)':<95}{total_bounded_cpu / total_base_cpu:>7.2f}")
 
     print("\n2. hostile files: time to the answer (wall / CPU, s)")
     with tempfile.TemporaryDirectory() as folder:
