@@ -75,7 +75,8 @@ def test_control_character_in_yaml(run_cli, tmp_path, character, name):
 @pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="no /proc")
 def test_proc_self_environ_given_as_a_file(run_cli, tmp_path):
     err = refused(run_cli, tmp_path, "verify", "/proc/self/environ")
-    assert "/proc/self/environ" in err and "not allowed in YAML" in err or "not a YAML mapping" in err, err
+    assert err.startswith("fixturegen: /proc/self/environ:"), err
+    assert "is not allowed in YAML" in err or "not a YAML mapping" in err, err  # NUL separators, or an empty one
 
 
 def test_dev_zero_is_refused_before_it_is_read(run_cli, tmp_path):
