@@ -20,13 +20,14 @@ from typing import Iterable, Protocol, Sequence
 
 import numpy as np
 
+from ..errors import UnplacedInputError
 from .imu_model import AccelerometerModel, GyroModel, ImuModel
 
 TRIADS = ("accelerometer", "gyroscope")
 AXES = "xyz"
 
 
-class CalibrationError(ValueError):
+class CalibrationError(UnplacedInputError):
     """The data cannot determine the model (a rank problem), or the input is inconsistent."""
 
 

@@ -1,7 +1,8 @@
 """The `fixturegen` command line.
 
 Exit status: 0 when everything holds, 1 when a property, comparison or check fails, 2 for bad
-input (printed as `file:line:column: field: what is wrong; what would be valid`, no traceback).
+input (printed as `file:line:column: field: what is wrong; what would be valid`, no traceback),
+3 for an internal error (one line naming the file being read; `--debug` shows the traceback).
 Each subcommand is a function `cmd_<name>(args) -> int`, registered in `_parser`.
 """
 
@@ -9,13 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
 from .. import __version__
-from ..errors import FixtureError, Location
+from ..errors import FixtureError, Location, UnplacedInputError, current_input
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
 
 
 def _workspace(args):
@@ -111,11 +113,15 @@ def cmd_calibrate(args) -> int:
     from ..calibration.estimator import CalibrationModel
     from ..calibration.run import calibrate_plan, write_outputs
     from ..model.plan import load_plan
-    from ..calibration.recording import read_recording
+    from ..calibration.recording import missing_tests_note, read_recording
     from ..calibration.report import summary_text
 
     plan = load_plan(args.plan)
-    recording = read_recording(args.recording, plan=plan)
+    recording = read_recording(args.recording, plan=plan, allow_missing_tests=args.allow_missing_tests)
+    if recording.missing_tests:
+        them = "them" if len(recording.missing_tests) > 1 else "it"
+        print(f"fixturegen: {args.recording}: {missing_tests_note(recording.missing_tests, plan.name)}; "
+              f"calibrating without {them} (--allow-missing-tests)", file=sys.stderr)
     model = CalibrationModel.from_options(plan.model_options, {
         "accelerometer_K": args.accelerometer_K, "accelerometer_K2": args.K2 or None, "gyroscope_K": args.gyroscope_K,
         "gyroscope_G": "full" if args.G else args.G_form})
@@ -220,6 +226,7 @@ def cmd_paper(args) -> int:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error (exit 3)")
     parser.add_argument("--workspace", type=Path, metavar="DIR",
                         help="the workspace's root folder (default: found from the current folder upwards)")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -284,6 +291,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--G-form", choices=["none", "diagonal", "full"], help="gyro g-sensitivity terms to estimate")
     p.add_argument("--force", action="store_true",
                    help="calibrate even when the plan does not determine a coefficient (sigma above its expected size)")
+    p.add_argument("--allow-missing-tests", action="store_true",
+                   help="calibrate from a recording that lacks some of the plan's tests (they are listed)")
     p.add_argument("--progress", action="store_true", default=None,
                    help="progress bar over the tests (default: on a terminal, for long recordings)")
     p.add_argument("--device-id", metavar="ID", help="serial number of the INS, written into calibration.json")
@@ -324,6 +333,19 @@ def main(argv: list[str] | None = None) -> int:
     except FixtureError as error:
         print(f"fixturegen: {error.format()}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # `fixturegen ... | head`: the reader left; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAIL
+    except UnplacedInputError as error:
+        print(f"fixturegen: {current_input() or args.command}: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as error:  # noqa: BLE001  (last resort: one line, not a traceback)
+        if args.debug:
+            raise
+        from ..errors import internal_error_line
+
+        print(internal_error_line(error, args), file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ at about 8 rotations (docs/derivation.md has the measurements).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np

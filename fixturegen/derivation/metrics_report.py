@@ -101,6 +101,18 @@ def turntable_metrics(document, derivation, args) -> int:
     return 0
 
 
+def _require_constant_correction(fd) -> None:
+    """The metrics are numbers of one matrix: a correction that changes with a table angle has none."""
+    angles = sorted(s.name for s in fd.C_B_X.free_symbols - set(fd.deviation_symbols))
+    if angles:
+        fixture = fd.fixture
+        raise FixtureError(fixture.chain[0].location,
+                           f"the correction C_B_X of {fixture.name!r} depends on {', '.join(angles)} (a deviation "
+                           "before the index rotation in the chain): it has no single trace, norm or angle",
+                           "evaluate it at given angles with 'fixturegen eval FILE --set index=30deg', or put the "
+                           "deviations after the index rotation")
+
+
 def metrics_command(document, derivation, args) -> int:
     if document.kind == "turntable":
         if args.sweep or args.plot:
@@ -111,6 +123,9 @@ def metrics_command(document, derivation, args) -> int:
     fd = derivation.fixture if station else derivation
     fixture = fd.fixture
     names = {d.name: d.symbol for d in fixture.deviations}
+    _require_constant_correction(fd)
+    if args.steps < 2:
+        raise FixtureError(Location("--steps"), f"{args.steps} points per sweep", "give at least 2, e.g. --steps 201")
     sweeps_requested = [parse_sweep(text, names) for text in (args.sweep or [])]
     if args.plot and not sweeps_requested:
         raise FixtureError(Location("--plot"), "nothing to plot", "add --sweep NAME=FROM:TO")

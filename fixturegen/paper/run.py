@@ -12,9 +12,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +23,7 @@ from ..calibration.imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
 from ..calibration.segments import reference_models
 from ..calibration.simulate import load_truth, simulate, true_reference_models
 from ..derivation.derive import derive_mounting
+from ..atomic import replace_folder
 from ..derivation.metrics import matrix_metrics, vee
 from ..derivation.metrics_report import plot_sweeps, sweep
 from ..model.plan import load_plan
@@ -886,10 +884,8 @@ def _fig9_lines(f9: dict) -> list[str]:
 def write(res: PaperResults, out: str | Path) -> list[Path]:
     """Write report.md, results.json and the figures into `out`, atomically (temporary folder, then rename)."""
     out = Path(out)
-    parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+
+    def fill(tmp: Path) -> None:
         plot_sweeps(res.fig6["sweeps"], tmp / "fig6.png",
                     "Fig. 6: correction matrix $C_B^X$ of special45 along each deviation")
         plot_fig8(res.fig8, tmp / "fig8.png")
@@ -901,16 +897,8 @@ def write(res: PaperResults, out: str | Path) -> list[Path]:
         doc = document(res)
         (tmp / "results.json").write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
         (tmp / "report.md").write_text(report_text(doc) + "\n")
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    replace_folder(out, fill)
     return sorted(out.iterdir())
 
 
