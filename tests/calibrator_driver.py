@@ -69,7 +69,8 @@ def model_bits(model) -> int:
     """The solve bits of a fixturegen.calibration.estimator.CalibrationModel."""
     return ((ACCELEROMETER_K_LOWER if model.accelerometer_K == "lower" else 0)
             | (ACCELEROMETER_K2 if model.accelerometer_K2 else 0)
-            | (GYROSCOPE_K_LOWER if model.gyroscope_K == "lower" else 0) | (GYROSCOPE_G if model.gyroscope_G else 0))
+            | (GYROSCOPE_K_LOWER if model.gyroscope_K == "lower" else 0)
+            | (GYROSCOPE_G if model.gyroscope_G == "full" else 0))
 
 
 def build(station_dir: Path, plan: str, build_dir: Path, flags=("-O2",)) -> ctypes.CDLL:

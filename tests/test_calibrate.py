@@ -223,7 +223,7 @@ def test_cli_simulate_then_calibrate_end_to_end(tmp_path):
     assert status == 0
     document = json.loads((out / "calibration.json").read_text())
     truth = json.loads((sim / "truth.json").read_text())["imu"]
-    assert document["compensation"] is True and document["model"]["gyroscope_G"] is True
+    assert document["compensation"] is True and document["model"]["gyroscope_G"] == "full"
     assert len(document["hashes"]["recording"]) == 64
     assert document["joint"]["parameter_names"] == ["alpha2", "alpha3", "A"]
     for triad in ("accelerometer", "gyroscope"):

@@ -83,7 +83,9 @@ def test_python_and_c_calibrators_reproduce_the_estimator(small, recording, comp
     options = (0 if compensated else driver.NO_COMPENSATION) | (driver.INCREMENTS if rec.from_increments else 0)
     for model in MODELS:
         want = calibrate(tests, model)
-        python = small["module"].calibrate_npz(path, compensated=compensated, **model.to_dict())
+        # The generated calibrator takes G as a bool (it has no diagonal form).
+        solve_options = {**model.to_dict(), "gyroscope_G": model.gyroscope_G == "full"}
+        python = small["module"].calibrate_npz(path, compensated=compensated, **solve_options)
         status, theta, sigma, density = driver.run(small["library"], test_index, rec.acc, rec.gyr, rec.tilt, rec.index,
                                                    options, rec.dt, driver.model_bits(model))
         assert status == 0

@@ -188,7 +188,7 @@ def _check(error: FixtureError, line: int, column: int | str, problem: str, hint
 def test_unknown_top_level_key(tmp_path):
     error = _error(tmp_path, HEAD + "sample_rat: 100 Hz\ntests:\n  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, "
                    "duration: 1 s}\n")
-    _check(error, 5, 1, "unknown key 'sample_rat'", "valid keys here: description, kind, mountings")
+    _check(error, 5, 1, "unknown key 'sample_rat'", "valid keys here: description, kind, model, mountings")
 
 
 def test_unknown_key_in_a_test(tmp_path):

@@ -24,7 +24,6 @@ from .imu_model import AccelerometerModel, GyroModel, ImuModel
 
 TRIADS = ("accelerometer", "gyroscope")
 AXES = "xyz"
-K_FORMS = ("full", "lower")
 
 
 class CalibrationError(ValueError):
@@ -46,57 +45,118 @@ class SegmentLike(Protocol):
 
 # --- the model ------------------------------------------------------------------------------------
 
+#: Forms of K (both triads): bias only, scale factors only, 6-term lower triangle, 6-term symmetric, all 9.
+K_FORMS = ("none", "scale", "lower", "symmetric", "full")
+#: Forms of the gyro g-sensitivity G: absent, its diagonal (each gyro sensitive to the force along its
+#: own axis), all 9 terms.
+G_FORMS = ("none", "diagonal", "full")
+
+
 @dataclass(frozen=True)
 class CalibrationModel:
     """Which coefficients are estimated.
 
-    `*_K = "full"`: 9 terms (3 scale factors, 6 misalignments). `"lower"`: 6-term lower-triangular K, which
-    ties the body frame to the triad (sensor x along body x, sensor y in the body xy plane): the three
-    rotation angles a full K would absorb are then fixed, and a fixture rotation becomes observable.
+    `*_K`: "full" -- 9 terms (3 scale factors, 6 misalignments); "lower" -- 6-term lower-triangular K,
+    which ties the body frame to the triad (sensor x along body x, sensor y in the body xy plane), so
+    the three rotation angles a full K would absorb are fixed and a fixture rotation becomes
+    observable; "symmetric" -- K = K^T, the 6 non-orthogonality terms without the rotation part (one
+    coefficient K_ij = K_ji shared by two sensor axes); "scale" -- the 3 scale factors; "none" -- bias
+    only. `gyroscope_G`: "none", "diagonal" or "full" (False/True are read as "none"/"full").
     """
 
     accelerometer_K: str = "full"
     accelerometer_K2: bool = False
     gyroscope_K: str = "full"
-    gyroscope_G: bool = False
+    gyroscope_G: str = "none"
 
     def __post_init__(self):
         for name in ("accelerometer_K", "gyroscope_K"):
             if getattr(self, name) not in K_FORMS:
-                raise CalibrationError(f"{name} must be one of {K_FORMS}, got {getattr(self, name)!r}")
+                raise CalibrationError(f"{name} must be one of {', '.join(K_FORMS)}, got {getattr(self, name)!r}")
+        g_form = self.gyroscope_G
+        if isinstance(g_form, (bool, np.bool_)):  # the older boolean option
+            g_form = "full" if g_form else "none"
+        if g_form not in G_FORMS:
+            raise CalibrationError(f"gyroscope_G must be one of {', '.join(G_FORMS)}, got {self.gyroscope_G!r}")
+        object.__setattr__(self, "gyroscope_G", g_form)
+        if not isinstance(self.accelerometer_K2, (bool, np.bool_)):
+            raise CalibrationError(f"accelerometer_K2 must be true or false, got {self.accelerometer_K2!r}")
+        object.__setattr__(self, "accelerometer_K2", bool(self.accelerometer_K2))
+
+    @property
+    def has_G(self) -> bool:
+        return self.gyroscope_G != "none"
+
+    def k_form(self, triad: str) -> str:
+        return self.accelerometer_K if triad == "accelerometer" else self.gyroscope_K
+
+    def _k_entries(self, triad: str, axis: int) -> list[int]:
+        """Columns j (1..3) of Theta row `axis` that hold an estimated K entry."""
+        form = self.k_form(triad)
+        if form in ("full", "symmetric"):
+            return [1, 2, 3]
+        if form == "lower":
+            return [1 + j for j in range(axis + 1)]
+        return [1 + axis] if form == "scale" else []
 
     def columns(self, triad: str, axis: int) -> list[int]:
-        """The columns of z (the entries of row `axis` of Theta) estimated for one sensor axis."""
-        k_form = self.accelerometer_K if triad == "accelerometer" else self.gyroscope_K
-        k_columns = [1 + j for j in range(3) if k_form == "full" or j <= axis]
+        """The columns of z (the entries of row `axis` of Theta) that depend on estimated coefficients."""
         if triad == "accelerometer":
             third = [4 + axis] if self.accelerometer_K2 else []  # K2 multiplies this axis' own f_i^2
         else:
-            third = [4, 5, 6] if self.gyroscope_G else []  # G: all three components of f
-        return [0] + k_columns + third
+            third = {"none": [], "diagonal": [4 + axis], "full": [4, 5, 6]}[self.gyroscope_G]
+        return [0] + self._k_entries(triad, axis) + third
+
+    def parameter_entry_sets(self, triad: str) -> list[tuple[tuple[int, int], ...]]:
+        """Per coefficient in vector order, the (row, column) entries of Theta it sets: one entry, or two
+        for an off-diagonal coefficient of a symmetric K (K_ij = K_ji)."""
+        symmetric = self.k_form(triad) == "symmetric"
+        bias = [((i, 0),) for i in range(3)]
+        k = [((i, j),) if not symmetric or i == j - 1 else ((i, j), (j - 1, i + 1))
+             for i in range(3) for j in self._k_entries(triad, i) if not symmetric or j - 1 >= i]
+        third = [((i, j),) for i in range(3) for j in self.columns(triad, i) if j >= 4]
+        return bias + k + third
+
+    def parameter_entries(self, triad: str) -> list[tuple[int, int]]:
+        """(row, column of Theta) of each coefficient, in the order of `parameter_names` (the first
+        entry of a shared symmetric coefficient: its upper-triangle position)."""
+        return [entries[0] for entries in self.parameter_entry_sets(triad)]
+
+    def basis(self, triad: str) -> np.ndarray:
+        """B (21, p): the row-major 3x7 Theta of coefficient vector `values` is (B @ values).reshape(3, 7)."""
+        sets = self.parameter_entry_sets(triad)
+        out = np.zeros((21, len(sets)))
+        for k, entries in enumerate(sets):
+            for i, j in entries:
+                out[7 * i + j, k] = 1.0
+        return out
 
     def parameter_names(self, triad: str) -> list[str]:
         """Names of the triad's estimated coefficients in vector order: bias(3), K (row-major), K2 or G."""
-        names = [f"bias_{a}" for a in AXES]
-        names += [f"K_{AXES[i]}{AXES[j - 1]}" for i in range(3) for j in self.columns(triad, i) if 1 <= j <= 3]
-        third = "K2" if triad == "accelerometer" else "G"
-        if triad == "accelerometer":
-            names += [f"K2_{AXES[i]}" for i in range(3) for j in self.columns(triad, i) if j >= 4]
-        else:
-            names += [f"G_{AXES[i]}{AXES[j - 4]}" for i in range(3) for j in self.columns(triad, i) if j >= 4]
-        assert all(n.split("_")[0] in ("bias", "K", third) for n in names)
+        names = []
+        for i, j in self.parameter_entries(triad):
+            if j == 0:
+                names.append(f"bias_{AXES[i]}")
+            elif j <= 3:
+                names.append(f"K_{AXES[i]}{AXES[j - 1]}")
+            elif triad == "accelerometer":
+                names.append(f"K2_{AXES[i]}")
+            else:
+                names.append(f"G_{AXES[i]}{AXES[j - 4]}")
         return names
-
-    def parameter_entries(self, triad: str) -> list[tuple[int, int]]:
-        """(row, column of Theta) of each coefficient, in the order of `parameter_names`."""
-        bias = [(i, 0) for i in range(3)]
-        k = [(i, j) for i in range(3) for j in self.columns(triad, i) if 1 <= j <= 3]
-        third = [(i, j) for i in range(3) for j in self.columns(triad, i) if j >= 4]
-        return bias + k + third
 
     def to_dict(self) -> dict:
         return {"accelerometer_K": self.accelerometer_K, "accelerometer_K2": self.accelerometer_K2,
                 "gyroscope_K": self.gyroscope_K, "gyroscope_G": self.gyroscope_G}
+
+    @classmethod
+    def from_options(cls, *layers: dict) -> "CalibrationModel":
+        """The model of option layers, later ones winning where they give a value (not None): e.g. the
+        plan's `model:` section, then the command line."""
+        options = {}
+        for layer in layers:
+            options.update({k: v for k, v in layer.items() if v is not None})
+        return cls(**options)
 
 
 def regressors(triad: str, f: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -283,20 +343,18 @@ class CalibrationResult:
     def imu_model(self) -> ImuModel:
         acc, gyr = self.solutions["accelerometer"].theta, self.solutions["gyroscope"].theta
         return ImuModel(AccelerometerModel(acc[:, 0], acc[:, 1:4], np.diag(acc[:, 4:7]).copy() if self.model.accelerometer_K2 else None),
-                        GyroModel(gyr[:, 0], gyr[:, 1:4], gyr[:, 4:7].copy() if self.model.gyroscope_G else None))
+                        GyroModel(gyr[:, 0], gyr[:, 1:4], gyr[:, 4:7].copy() if self.model.has_G else None))
 
     def sigma_model(self) -> dict:
         """1-sigma of each coefficient in the layout of ImuModel.to_dict (unestimated entries 0)."""
         out = {}
         for triad in TRIADS:
             solution = self.solutions[triad]
-            sigma = np.zeros((3, 7))
-            for (i, j), s in zip(solution.entries, solution.sigma):
-                sigma[i, j] = s
+            sigma = (np.abs(self.model.basis(triad)) @ solution.sigma).reshape(3, 7)  # shared entries: same sigma
             part = {"bias": sigma[:, 0].tolist(), "K": sigma[:, 1:4].tolist()}
             if triad == "accelerometer" and self.model.accelerometer_K2:
                 part["K2"] = np.diag(sigma[:, 4:7]).tolist()
-            if triad == "gyroscope" and self.model.gyroscope_G:
+            if triad == "gyroscope" and self.model.has_G:
                 part["G"] = sigma[:, 4:7].tolist()
             out[triad] = part
         return out
@@ -339,13 +397,17 @@ def _solve_spd(matrix: np.ndarray, rhs: np.ndarray, names: list[str], what: str)
     return solution, covariance
 
 
-def _normal_equations(statistics: Sequence[TestStatistics], triad: str, axis: int, columns: list[int],
+def _normal_equations(statistics: Sequence[TestStatistics], triad: str, basis: np.ndarray,
                       weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A = sum_t w_t S_zz[c, c], r = sum_t w_t S_ze[c, axis] over tests t (weights per test)."""
-    index = np.ix_(columns, columns)
-    matrix = sum(w * s.triads[triad].S_zz[index] for w, s in zip(weights, statistics))
-    rhs = sum(w * s.triads[triad].S_ze[columns, axis] for w, s in zip(weights, statistics))
-    return matrix, rhs
+    """The triad's normal equations in its coefficients: B^T A B, B^T r, with A (21x21) block diagonal per
+    sensor axis i, A_i = sum_t w_ti S_zz, r_i = sum_t w_ti S_ze[:, i] (weights per test and axis, (tests, 3)),
+    and B the model's basis (a shared symmetric-K coefficient adds two sensor axes' equations)."""
+    matrix, rhs = np.zeros((21, 21)), np.zeros(21)
+    for axis in range(3):
+        rows = slice(7 * axis, 7 * axis + 7)
+        matrix[rows, rows] = sum(w[axis] * s.triads[triad].S_zz for w, s in zip(weights, statistics))
+        rhs[rows] = sum(w[axis] * s.triads[triad].S_ze[:, axis] for w, s in zip(weights, statistics))
+    return basis.T @ matrix @ basis, basis.T @ rhs
 
 
 def _residual_sum_of_squares(stats: TriadStatistics, theta: np.ndarray) -> np.ndarray:
@@ -354,14 +416,25 @@ def _residual_sum_of_squares(stats: TriadStatistics, theta: np.ndarray) -> np.nd
             + np.einsum("ij,jk,ik->i", theta, stats.S_zz, theta))
 
 
+def _solve_triad(statistics: Sequence[TestStatistics], triad: str, model: CalibrationModel,
+                 weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(values, covariance for unit-variance weights, Theta) of one triad's weighted least squares."""
+    basis = model.basis(triad)
+    matrix, rhs = _normal_equations(statistics, triad, basis, weights)
+    values, covariance = _solve_spd(matrix, rhs, model.parameter_names(triad), triad)
+    return values, covariance, (basis @ values).reshape(3, 7)
+
+
 def solve(statistics: Sequence[TestStatistics], model: CalibrationModel = CalibrationModel(),
-          noise: NoiseDensities | None = None) -> CalibrationResult:
+          noise: NoiseDensities | None = None, force: bool = False) -> CalibrationResult:
     """Weighted least squares of both triads from per-test statistics.
 
     Weights: per sample 1 / (density^2 * fs_t), fs_t the test's sample rate, from the given noise
     densities; without them the noise is estimated per sensor axis from the residual variance of an
-    equally weighted first solution (one pass suffices: the weights are then constant per axis, and a
-    constant weight does not change the solution, only the covariance).
+    equally weighted first solution, and the triad solved again with those weights (which changes the
+    solution only where a symmetric K couples the sensor axes; elsewhere a constant weight per axis
+    changes only the covariance). Coefficients the plan cannot determine are refused (see
+    `check_determined`) unless `force`.
     """
     statistics = list(statistics)
     if not statistics:
@@ -370,48 +443,63 @@ def solve(statistics: Sequence[TestStatistics], model: CalibrationModel = Calibr
     solutions = {}
     for triad in TRIADS:
         names, entries = model.parameter_names(triad), model.parameter_entries(triad)
-        theta = np.zeros((3, 7))
-        blocks = []
-        densities = np.zeros(3)
-        for axis in range(3):
-            columns = model.columns(triad, axis)
-            axis_names = [n for n, (i, _) in zip(names, entries) if i == axis]
-            what = f"{triad} axis {AXES[axis]}"
-            if noise is not None:
-                density = noise.density(triad)[axis]
-                weights = 1.0 / (density ** 2 * rates)
-                matrix, rhs = _normal_equations(statistics, triad, axis, columns, weights)
-                values, covariance = _solve_spd(matrix, rhs, axis_names, what)
-            else:
-                # Equal weights (per second of data, so tests at other rates count by duration).
-                unit = 1.0 / rates
-                matrix, rhs = _normal_equations(statistics, triad, axis, columns, unit)
-                values, unit_covariance = _solve_spd(matrix, rhs, axis_names, what)
-                axis_theta = np.zeros((3, 7))
-                axis_theta[axis, columns] = values
-                # Squares scaled by 1/fs: their expectation is density^2 per sample, whatever the rate.
-                rss = sum(_residual_sum_of_squares(s.triads[triad], axis_theta)[axis] / r
-                          for s, r in zip(statistics, rates))
-                dof = sum(s.n for s in statistics) - len(columns)
-                if dof <= 0:
-                    raise CalibrationError(f"{what}: {dof} degrees of freedom left for the noise estimate")
-                density = np.sqrt(rss / dof)
-                covariance = unit_covariance * density ** 2
-            densities[axis] = density
-            theta[axis, columns] = values
-            blocks.append(covariance)
-        covariance = _block_diagonal(blocks)
-        # Reorder from axis-major (how the blocks were solved) to the documented vector order.
-        axis_major = [(i, j) for i in range(3) for j in model.columns(triad, i)]
-        order = [axis_major.index(entry) for entry in entries]
-        covariance = covariance[np.ix_(order, order)]
-        values = np.array([theta[i, j] for i, j in entries])
+        if noise is not None:
+            densities = noise.density(triad).copy()
+        else:
+            # Equal weights (per second of data, so tests at other rates count by duration).
+            _, _, theta = _solve_triad(statistics, triad, model, np.repeat(1.0 / rates[:, None], 3, axis=1))
+            # Squares scaled by 1/fs: their expectation is density^2 per sample, whatever the rate.
+            rss = sum(_residual_sum_of_squares(s.triads[triad], theta) / r for s, r in zip(statistics, rates))
+            dof = sum(s.n for s in statistics) - np.array([len(model.columns(triad, i)) for i in range(3)])
+            if np.any(dof <= 0):
+                raise CalibrationError(f"{triad}: {dof.min()} degrees of freedom left for the noise estimate")
+            densities = np.sqrt(rss / dof)
+        weights = 1.0 / (densities[None, :] ** 2 * rates[:, None])
+        values, covariance, theta = _solve_triad(statistics, triad, model, weights)
         solutions[triad] = TriadSolution(names, entries, values, covariance, theta, densities,
                                          "given" if noise is not None else "residual")
     residuals = [_test_residual(s, solutions) for s in statistics]
     for triad in TRIADS:
         _scatter_scale(solutions[triad], residuals, triad, model)
-    return CalibrationResult(model, solutions, residuals, statistics)
+    result = CalibrationResult(model, solutions, residuals, statistics)
+    if not force:
+        check_determined(result)
+    return result
+
+
+#: The magnitude a coefficient of a working INS is expected not to exceed (SI), by kind: a sigma above
+#: it means the plan does not determine the coefficient (e.g. a gyro scale factor from the earth rate
+#: alone). Generous bounds for MEMS-grade sensors, so that only an undetermined coefficient trips them.
+EXPECTED_MAGNITUDE = {
+    ("accelerometer", "bias"): 0.5,  # m/s^2, ~50 mg
+    ("accelerometer", "K"): 0.05,  # 5 % scale factor, ~3 deg misalignment
+    ("accelerometer", "K2"): 1e-3,  # 1/(m/s^2), ~1 % of full scale per g
+    ("gyroscope", "bias"): 0.1,  # rad/s, ~6 deg/s
+    ("gyroscope", "K"): 0.05,
+    ("gyroscope", "G"): 1e-3,  # rad/s per m/s^2, ~0.56 deg/s per g
+}
+
+
+def undetermined(result: CalibrationResult) -> list[tuple[str, str, float, float]]:
+    """(triad, coefficient, sigma, expected magnitude) of every coefficient whose sigma exceeds the
+    magnitude expected of it (EXPECTED_MAGNITUDE)."""
+    out = []
+    for triad in TRIADS:
+        solution = result.solutions[triad]
+        for name, sigma in zip(solution.names, solution.sigma):
+            bound = EXPECTED_MAGNITUDE[(triad, name.split("_")[0])]
+            if not sigma <= bound:
+                out.append((triad, name, float(sigma), bound))
+    return out
+
+
+def check_determined(result: CalibrationResult) -> None:
+    """Raise CalibrationError naming each coefficient the plan does not determine (`undetermined`)."""
+    found = undetermined(result)
+    if found:
+        listed = "; ".join(f"{triad} {name}: sigma {sigma:.3g} > {bound:g} (SI)" for triad, name, sigma, bound in found)
+        raise CalibrationError(f"the plan does not determine {listed} (e.g. a gyro K with only the earth rate "
+                               "turning the gyros)")
 
 
 #: One-sided level of the chi-square test on the test means beyond which sigmas are scaled.
@@ -433,27 +521,19 @@ def _scatter_scale(solution: TriadSolution, residuals: list, triad: str, model: 
     sum exceeds the 99 % point, the axis's covariance is scaled by chi^2 / dof (the Birge ratio),
     so that its sigmas include the observed scatter. Coefficients do not change.
     """
+    sets = model.parameter_entry_sets(triad)
+    factor = np.ones(len(sets))
     for axis in range(3):
-        dof = len(residuals) - len(model.columns(triad, axis))
+        touching = [k for k, entries in enumerate(sets) if any(i == axis for i, _ in entries)]
+        dof = len(residuals) - len(touching)
         if dof < 3:
             continue
         chi2 = sum(float(r.mean[triad][axis] / r.mean_sigma[triad][axis]) ** 2 for r in residuals)
         if chi2 > _chi_square_quantile(dof):
             scale = np.sqrt(chi2 / dof)
             solution.sigma_scale[axis] = scale
-            rows = [k for k, (i, _) in enumerate(solution.entries) if i == axis]
-            solution.covariance[rows, :] *= scale
-            solution.covariance[:, rows] *= scale
-
-
-def _block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
-    size = sum(b.shape[0] for b in blocks)
-    out = np.zeros((size, size))
-    start = 0
-    for b in blocks:
-        out[start:start + b.shape[0], start:start + b.shape[0]] = b
-        start += b.shape[0]
-    return out
+            factor[touching] = np.maximum(factor[touching], scale)  # a shared coefficient: the larger
+    solution.covariance *= np.outer(factor, factor)
 
 
 def _test_residual(stats: TestStatistics, solutions: dict[str, TriadSolution]) -> TestResidual:
@@ -467,7 +547,8 @@ def _test_residual(stats: TestStatistics, solutions: dict[str, TriadSolution]) -
 
 
 def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),
-              noise: NoiseDensities | None = None, progress: bool | None = None) -> CalibrationResult:
+              noise: NoiseDensities | None = None, progress: bool | None = None,
+              force: bool = False) -> CalibrationResult:
     """Accumulate each segment's statistics and solve (the end-to-end estimator)."""
     segments = list(segments)
     if progress is None:  # a bar only where someone waits: long recordings on a terminal
@@ -478,7 +559,7 @@ def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = Calibra
         from tqdm import tqdm
 
         segments = tqdm(segments, desc="accumulating tests", unit="test")
-    return solve([accumulate(segment) for segment in segments], model, noise)
+    return solve([accumulate(segment) for segment in segments], model, noise, force)
 
 
 def stacked_lstsq(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),
@@ -501,6 +582,9 @@ def stacked_lstsq(segments: Iterable[SegmentLike], model: CalibrationModel = Cal
             rate = (n - 1) / (time[-1] - time[0])
             rates.append(np.full(n, rate))
         z, e, rate = np.vstack(rows), np.vstack(targets), np.concatenate(rates)
+        if model.k_form(triad) == "symmetric":  # coefficients shared by sensor axes: one stacked system
+            out[triad] = _stacked_coupled(z, e, rate, model, triad, noise)
+            continue
         theta = np.zeros((3, 7))
         for axis in range(3):
             columns = model.columns(triad, axis)
@@ -510,3 +594,17 @@ def stacked_lstsq(segments: Iterable[SegmentLike], model: CalibrationModel = Cal
             theta[axis, columns] = values
         out[triad] = np.array([theta[i, j] for i, j in model.parameter_entries(triad)])
     return out
+
+
+def _stacked_coupled(z: np.ndarray, e: np.ndarray, rate: np.ndarray, model: CalibrationModel, triad: str,
+                     noise: NoiseDensities | None) -> np.ndarray:
+    """stacked_lstsq of a triad whose coefficients couple sensor axes: all three axes' rows, times the basis."""
+    basis = model.basis(triad)
+    design, target = [], []
+    for axis in range(3):  # sensor axis i's rows see only row i of Theta: rows 7 i .. 7 i + 6 of B
+        weight = 1.0 / rate if noise is None else 1.0 / (noise.density(triad)[axis] ** 2 * rate)
+        root = np.sqrt(weight)[:, None]
+        design.append((z * root) @ basis[7 * axis:7 * axis + 7])
+        target.append(e[:, axis] * root[:, 0])
+    values, *_ = np.linalg.lstsq(np.vstack(design), np.concatenate(target), rcond=None)
+    return values

@@ -4,7 +4,8 @@ calibration.json, schema `fixturegen.calibration/1` (docs/calibration.md)::
 
     {"schema": "fixturegen.calibration/1",
      "units": {...},                       # the SI unit of every field
-     "model": {"accelerometer_K": "full"|"lower", "accelerometer_K2": bool, "gyroscope_K": ..., "gyroscope_G": bool},
+     "model": {"accelerometer_K": "none"|"scale"|"lower"|"symmetric"|"full", "accelerometer_K2": bool,
+               "gyroscope_K": ..., "gyroscope_G": "none"|"diagonal"|"full"},
      "compensation": bool,                 # references with the fixture's measured deviations
      "accelerometer": {"bias": [3], "K": [3x3], "K2": [3]?, "sigma": {same keys}, "noise_density": [3],
                        "covariance": {"names": [...], "matrix": [[...]]}},
@@ -20,7 +21,8 @@ calibration.json, schema `fixturegen.calibration/1` (docs/calibration.md)::
 Its JSON Schema ships in the package (fixturegen/schema/calibration.json); every written file is
 validated against it.
 
-Unestimated entries (the upper triangle of a 6-term K) are 0 with sigma 0. `ImuModel.from_dict` reads the
+Unestimated entries (the upper triangle of a 6-term lower K, ...) are 0 with sigma 0; a symmetric K's
+shared coefficient K_ij = K_ji appears in both places with its sigma. `ImuModel.from_dict` reads the
 file directly.
 """
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .estimator import CalibrationModel, CalibrationResult, NoiseDensities, calibrate
+from .estimator import CalibrationError, CalibrationModel, CalibrationResult, NoiseDensities, calibrate
 from ..errors import FixtureError, Location
 from ..model.documents import file_hash
 from ..model.plan import Plan
@@ -51,13 +51,14 @@ def recording_hash(recording: Recording) -> str:
 
 def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | None = None, compensation: bool = True,
                    estimate_deviations: bool = False, deviation_priors: bool = True,
-                   progress: bool | None = None) -> CalibrationRun:
+                   progress: bool | None = None, force: bool = False) -> CalibrationRun:
     """Calibrate `recording` against `plan`'s references, with the fixture's measured deviations
     (`compensation=True`) or with none; the other variant is run too, for the Table 1 comparison.
 
     `estimate_deviations`: also estimate the deviations and the table azimuth (Gauss-Newton, CasADi),
     with the station file's measurements as priors, or from the data alone (`deviation_priors=False`;
-    the azimuth keeps its prior), which needs them observable."""
+    the azimuth keeps its prior), which needs them observable. A coefficient the plan does not determine is
+    refused (FixtureError naming it, exit 2 in the CLI) unless `force`."""
     from .observability import PlanFunctions, analyse, bins_from_segments
     from .segments import reference_models, segments
 
@@ -66,7 +67,13 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
     for compensated in (compensation, not compensation):
         reference = reference_models(plan, "measured" if compensated else "zero")
         tests = segments(plan, recording, reference)
-        runs[compensated] = (tests, calibrate(tests, model, progress=progress))
+        try:
+            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force))
+        except CalibrationError as error:
+            rank = "not observable" in str(error) or "no test excites" in str(error)  # forcing cannot help
+            raise FixtureError(Location(str(plan.path), field="model"), str(error),
+                               "estimate fewer coefficients (the plan's model: section, --accelerometer-K, "
+                               "--gyroscope-K, --G-form)" + ("" if rank else ", or --force")) from None
     tests, result = runs[compensation]
     hashes = {"station": plan.station.source_hash(), "plan": file_hash(plan.path), "recording": recording_hash(recording)}
     identifiability = joint = None

@@ -116,10 +116,12 @@ def cmd_calibrate(args) -> int:
 
     plan = load_plan(args.plan)
     recording = read_recording(args.recording, plan=plan)
-    model = CalibrationModel(args.accelerometer_K, args.K2, args.gyroscope_K, args.G)
+    model = CalibrationModel.from_options(plan.model_options, {
+        "accelerometer_K": args.accelerometer_K, "accelerometer_K2": args.K2 or None, "gyroscope_K": args.gyroscope_K,
+        "gyroscope_G": "full" if args.G else args.G_form})
     run = calibrate_plan(plan, recording, model, compensation=not args.no_compensation,
                          estimate_deviations=args.estimate_deviations,
-                         deviation_priors=not args.no_deviation_priors, progress=args.progress)
+                         deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force)
     calibration, report = write_outputs(run, args.out, args.device_id)
     print(summary_text(run.result))
     print(f"wrote {calibration} and {report}")
@@ -272,11 +274,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-deviation-priors", action="store_true",
                    help="with --estimate-deviations: deviations from the data alone, without the station file's "
                         "measurements as priors (the azimuth keeps its prior); needs them observable")
-    p.add_argument("--accelerometer-K", choices=["full", "lower"], default="full",
-                   help="9-term K, or 6-term lower-triangular (body frame tied to the triad)")
-    p.add_argument("--gyroscope-K", choices=["full", "lower"], default="full")
+    k_forms = ["none", "scale", "lower", "symmetric", "full"]  # calibrate.K_FORMS (not imported: start-up time)
+    p.add_argument("--accelerometer-K", choices=k_forms,
+                   help="none (bias only), scale (scale factors), lower (6-term lower-triangular: body frame tied "
+                        "to the triad), symmetric (K = K^T), full (9 terms; the default unless the plan's model: says)")
+    p.add_argument("--gyroscope-K", choices=k_forms, help="as --accelerometer-K")
     p.add_argument("--K2", action="store_true", help="estimate the accelerometer quadratic term")
-    p.add_argument("--G", action="store_true", help="estimate the gyro g-sensitivity")
+    p.add_argument("--G", action="store_true", help="estimate the full gyro g-sensitivity (= --G-form full)")
+    p.add_argument("--G-form", choices=["none", "diagonal", "full"], help="gyro g-sensitivity terms to estimate")
+    p.add_argument("--force", action="store_true",
+                   help="calibrate even when the plan does not determine a coefficient (sigma above its expected size)")
     p.add_argument("--progress", action="store_true", default=None,
                    help="progress bar over the tests (default: on a terminal, for long recordings)")
     p.add_argument("--device-id", metavar="ID", help="serial number of the INS, written into calibration.json")

@@ -94,6 +94,8 @@ class Plan:
     tests: list[TestSpec]
     mountings: dict[str, Mounting]
     path: Path
+    #: The plan's `model:` section: calibration-model options (CalibrationModel's field names).
+    model_options: dict = field(default_factory=dict)
 
     @property
     def dt(self) -> float:
@@ -274,8 +276,9 @@ def load_plan(path: str | Path) -> Plan:
                                "give every test its own id")
         seen[test_id] = item.value_location("id").line
         tests.append(_test(item, sample_rate, mountings))
+    model_options = {str(k): v for k, v in root.data["model"].items()} if "model" in root.data else {}
     return Plan(str(root.data["name"]), str(root.get("description", "")), station, sample_rate, tests, mountings,
-                Path(path))
+                Path(path), model_options)
 
 
 __all__ = ["Plan", "TestSpec", "Mounting", "load_plan", "DEFAULT_MOUNTING", "TIME_UNITS", "FREQUENCY_UNITS",

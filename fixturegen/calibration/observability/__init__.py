@@ -407,12 +407,13 @@ def bins_from_plan(plan, bin_angle: float = np.radians(10.0)) -> Bins:
 
 # --- the linearised analysis ---------------------------------------------------------------------
 
-def _coefficient_labels(model: CalibrationModel) -> list[tuple[str, str, int, int]]:
-    """(triad, name, row, column) of every sensor coefficient, accelerometer first."""
+def _coefficient_labels(model: CalibrationModel) -> list[tuple[str, str, tuple[tuple[int, int], ...]]]:
+    """(triad, name, the (row, column) entries of Theta it sets) of every sensor coefficient, accelerometer
+    first (two entries for an off-diagonal coefficient of a symmetric K)."""
     out = []
     for triad in TRIADS:
-        for name, (i, j) in zip(model.parameter_names(triad), model.parameter_entries(triad)):
-            out.append((triad, name, i, j))
+        for name, entries in zip(model.parameter_names(triad), model.parameter_entry_sets(triad)):
+            out.append((triad, name, entries))
     return out
 
 
@@ -458,9 +459,10 @@ def _bin_design(functions: StationFunctions, bins: Bins, model: CalibrationModel
         for axis in range(3):
             row = 3 * t + axis
             scale = root_counts / density[axis]
-            for c, (label_triad, _, i, j) in enumerate(labels):
-                if label_triad == triad and i == axis:
-                    H[:, row, c] = mean_z[triad][:, j] * scale
+            for c, (label_triad, _, entries) in enumerate(labels):
+                for i, j in entries:
+                    if label_triad == triad and i == axis:
+                        H[:, row, c] += mean_z[triad][:, j] * scale
             Gp[:, row, :] = mean_d[triad][:, axis, :] * scale[:, None]
     return H.reshape(-1, len(labels)), Gp.reshape(-1, Gp.shape[-1]), mean_f, mean_w, mean_z
 
@@ -614,7 +616,8 @@ class IdentifiabilityReport:
 
 def _model_phrase(model: CalibrationModel) -> str:
     parts = [f"accelerometer K {model.accelerometer_K}" + (" + K2" if model.accelerometer_K2 else ""),
-             f"gyro K {model.gyroscope_K}" + (" + G" if model.gyroscope_G else "")]
+             f"gyro K {model.gyroscope_K}" + {"none": "", "diagonal": " + diagonal G",
+                                              "full": " + G"}[model.gyroscope_G]]
     return "; ".join(parts)
 
 
@@ -673,7 +676,7 @@ def analyse(functions: StationFunctions, bins: Bins, model: CalibrationModel, no
     parameters = functions.measured if parameters is None else np.asarray(parameters, float)
     H, Gp, _, _, _ = _bin_design(functions, bins, model, parameters, noise)
     labels = _coefficient_labels(model)
-    coefficient_names = [f"{triad}.{name}" for triad, name, _, _ in labels]
+    coefficient_names = [f"{triad}.{name}" for triad, name, _ in labels]
     names = coefficient_names + functions.parameter_names
     J = np.hstack([H, Gp])
     norms = np.linalg.norm(J, axis=0)
@@ -815,8 +818,9 @@ class _JointProblem:
         x = ca.MX.sym("x", len(labels) + q)
         p = x[len(labels):]
         theta = {triad: [[0] * 7 for _ in range(3)] for triad in TRIADS}
-        for c, (triad, _, i, j) in enumerate(labels):
-            theta[triad][i][j] = x[c]
+        for c, (triad, _, entries) in enumerate(labels):
+            for i, j in entries:
+                theta[triad][i][j] = x[c]
         theta = {triad: ca.vertcat(*[ca.horzcat(*row) for row in rows]) for triad, rows in theta.items()}
         m = bins.node_tilt.shape[1]
         means_acc, means_gyr = [], []
