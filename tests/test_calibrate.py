@@ -258,12 +258,11 @@ def test_bias_instability_scales_the_sigmas_to_the_observed_scatter(tmp_path):
     assert np.all(scales >= 1.0) and scales.max() > 1.3
     scaled, white = [], []
     for triad in ("accelerometer", "gyroscope"):
-        scale = np.array(document[triad]["sigma_scale"])[:, None]
         for key in ("bias", "K"):
             error = np.array(document[triad][key]) - np.array(truth[triad][key])
             sigma = np.array(document[triad]["sigma"][key]).reshape(error.shape)
             scaled += list((error / sigma).ravel())
-            white += list((error / (sigma / (scale if key == "K" else scale[:, 0]))).ravel())
+            white += list((error / np.array(document[triad]["white_sigma"][key]).reshape(error.shape)).ravel())
     # Normalised errors: their RMS should be about 1 with honest sigmas (24 coefficients).
     rms_scaled, rms_white = np.sqrt(np.mean(np.square(scaled))), np.sqrt(np.mean(np.square(white)))
     assert max(np.abs(scaled)) <= 4.0

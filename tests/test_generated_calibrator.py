@@ -82,7 +82,7 @@ def test_python_and_c_calibrators_reproduce_the_estimator(small, recording, comp
     test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
     options = (0 if compensated else driver.NO_COMPENSATION) | (driver.INCREMENTS if rec.from_increments else 0)
     for model in MODELS:
-        want = calibrate(tests, model)
+        want = calibrate(tests, model, weighting="pooled")  # the generated calibrators' weights
         # The generated calibrator takes G as a bool (it has no diagonal form).
         solve_options = {**model.to_dict(), "gyroscope_G": model.gyroscope_G == "full"}
         python = small["module"].calibrate_npz(path, compensated=compensated, **solve_options)
@@ -144,7 +144,7 @@ def test_c_calibrator_at_commanded_angles_matches_python_calibrator(small):
 def test_cli_calibrate_gives_the_same_coefficients(small, run_cli):
     """`fixturegen calibrate`'s calibration.json against the generated numpy calibrator."""
     path, out = small["recordings"]["rates_encoders"], small["tmp"] / "cli"
-    status, _, err = run_cli("calibrate", small["plan"].path, path, "--out", out, "--G")
+    status, _, err = run_cli("calibrate", small["plan"].path, path, "--out", out, "--G", "--weights", "pooled")
     assert status == 0, err
     written = json.loads((out / "calibration.json").read_text())
     python = small["module"].calibrate_npz(path, gyroscope_G=True)

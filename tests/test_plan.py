@@ -346,3 +346,26 @@ def test_wrong_kind(tmp_path):
 def test_no_tests(tmp_path):
     error = _error(tmp_path, HEAD + "tests: []\n")
     _check(error, 5, 8, "empty list", "give at least one item")
+
+
+def test_use_group_and_model_options(tmp_path):
+    path = tmp_path / "plan.yaml"
+    path.write_text(HEAD + "model: {gyroscope_K: scale, gyroscope_G: diagonal}\ntests:\n"
+                    "  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s, group: bench}\n"
+                    "  - {id: 2, type: rate, axis: index, rate: 10 deg/s, turns: 1, tilt: 0 deg, use: [gyroscope]}\n")
+    plan = load_plan(path)
+    assert plan.test(1).use == ("accelerometer", "gyroscope") and plan.test(1).group == "bench"
+    assert plan.test(2).use == ("gyroscope",) and plan.test(2).group is None
+    assert plan.model_options == {"gyroscope_K": "scale", "gyroscope_G": "diagonal"}
+
+
+def test_use_names_only_triads(tmp_path):
+    error = _error(tmp_path, HEAD + "tests:\n  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s, "
+                   "use: [gyro]}\n")
+    assert error.location.line == 6 and "gyro" in error.format() and "accelerometer" in error.format()
+
+
+def test_model_forms_are_checked(tmp_path):
+    error = _error(tmp_path, HEAD + "model: {gyroscope_K: upper}\ntests:\n  - {id: 1, type: static, tilt: 0 deg, "
+                   "index: 0 deg, duration: 1 s}\n")
+    assert error.location.line == 5 and "upper" in error.format() and "symmetric" in error.format()

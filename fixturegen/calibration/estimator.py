@@ -231,10 +231,26 @@ class TestStatistics:
     axis: str | None
     duration: float  # s, from the first to the last sample plus one sample period
     triads: dict[str, TriadStatistics]
+    #: The plan's noise group of the test (its weights pool the group's noise; its scatter is tested with
+    #: the group's); None: the test's own noise, scatter tested with the tests of its type.
+    group: str | None = None
+    use: tuple[str, ...] = TRIADS  # the triads the test calibrates
+    #: Only the test's mean references are known (a turn at an unknown rate profile): the sums hold the
+    #: mean regressors, and the test's noise level is taken from the other tests.
+    mean_only: bool = False
+    description: str = ""
 
     @property
     def n(self) -> int:
         return self.triads["accelerometer"].n
+
+    @property
+    def name(self) -> str:
+        return f"test {self.test_id}" + (f" ({self.description})" if self.description else "")
+
+    @property
+    def scatter_group(self) -> str:
+        return self.group or self.type
 
     @property
     def sample_rate(self) -> float:
@@ -277,9 +293,16 @@ def accumulate(segment: SegmentLike, block: int = 4096) -> TestStatistics:
         gram += c @ c.T
     grams = {triad: gram[np.ix_(index, index)] for triad, index in _JOINT_COLUMNS.items()}
     stats = {triad: TriadStatistics(n, g[:7, :7].copy(), g[:7, 7:].copy(), g[7:, 7:].copy()) for triad, g in grams.items()}
+    mean_only = bool(getattr(segment, "mean_only", False))
+    if mean_only:  # sum z z^T, sum z e^T of the test means: n zbar zbar^T, n zbar ebar^T (S_ee as measured)
+        for triad_stats in stats.values():
+            mean_z, mean_e = triad_stats.mean_z, triad_stats.mean_e
+            triad_stats.S_zz, triad_stats.S_ze = n * np.outer(mean_z, mean_z), n * np.outer(mean_z, mean_e)
+    use = tuple(getattr(segment, "use", None) or TRIADS)
     period = (time[-1] - time[0]) / (n - 1)
     return TestStatistics(int(segment.test_id), str(segment.type), segment.axis, float(time[-1] - time[0] + period),
-                          stats)
+                          stats, getattr(segment, "group", None), use, mean_only,
+                          str(getattr(segment, "description", "") or ""))
 
 
 # --- noise ----------------------------------------------------------------------------------------
@@ -310,10 +333,21 @@ class TriadSolution:
     covariance: np.ndarray  # (p, p), SI^2
     theta: np.ndarray  # (3, 7) with the unestimated entries zero
     noise_density: np.ndarray  # (3,) the noise density the weights assume (given or estimated)
-    noise_source: str  # 'given' | 'residual'
+    noise_source: str  # 'given' | 'residual' (pooled) | 'residual per test'
     #: (3,) factor applied to each sensor axis's sigmas because its test means scatter more than white
     #: noise explains (bias instability, unmodelled errors); 1 where they do not (see _scatter_scale).
     sigma_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    #: (tests, 3) the noise density each test's weights assume (NaN where the test does not use the triad).
+    test_density: np.ndarray | None = None
+    #: Per scatter group and sensor axis: (group, axis, tests, chi^2, dof, scale) of the test-mean scatter test.
+    scatter: list[tuple[str, int, int, float, float, float]] = field(default_factory=list)
+    weights: np.ndarray | None = field(default=None, repr=False)  # (tests, 3) per-sample weights of the fit
+    white_covariance: np.ndarray | None = field(default=None, repr=False)  # before scaling; None: not scaled
+
+    @property
+    def white_sigma(self) -> np.ndarray:
+        """1-sigma from white noise alone (without the scatter scaling)."""
+        return np.sqrt(np.diag(self.covariance if self.white_covariance is None else self.white_covariance))
 
     @property
     def sigma(self) -> np.ndarray:
@@ -331,6 +365,7 @@ class TestResidual:
     mean: dict[str, np.ndarray]  # triad -> (3,) mean of (measured - model) over the test
     rms: dict[str, np.ndarray]  # triad -> (3,) per-sample RMS of (measured - model)
     mean_sigma: dict[str, np.ndarray]  # triad -> (3,) standard deviation of `mean` expected from white noise
+    use: tuple[str, ...] = TRIADS
 
 
 @dataclass
@@ -339,18 +374,22 @@ class CalibrationResult:
     solutions: dict[str, TriadSolution]
     residuals: list[TestResidual]
     statistics: list[TestStatistics] = field(repr=False, default_factory=list)
+    #: Tests whose residual scatter is far beyond their group's (see `flag_noisy_tests`).
+    flags: list["NoisyTest"] = field(default_factory=list)
 
     def imu_model(self) -> ImuModel:
         acc, gyr = self.solutions["accelerometer"].theta, self.solutions["gyroscope"].theta
         return ImuModel(AccelerometerModel(acc[:, 0], acc[:, 1:4], np.diag(acc[:, 4:7]).copy() if self.model.accelerometer_K2 else None),
                         GyroModel(gyr[:, 0], gyr[:, 1:4], gyr[:, 4:7].copy() if self.model.has_G else None))
 
-    def sigma_model(self) -> dict:
-        """1-sigma of each coefficient in the layout of ImuModel.to_dict (unestimated entries 0)."""
+    def sigma_model(self, white: bool = False) -> dict:
+        """1-sigma of each coefficient in the layout of ImuModel.to_dict (unestimated entries 0); `white`:
+        from white noise alone, without the scaling for test means that scatter beyond it."""
         out = {}
         for triad in TRIADS:
             solution = self.solutions[triad]
-            sigma = (np.abs(self.model.basis(triad)) @ solution.sigma).reshape(3, 7)  # shared entries: same sigma
+            values = solution.white_sigma if white else solution.sigma
+            sigma = (np.abs(self.model.basis(triad)) @ values).reshape(3, 7)  # shared entries: same sigma
             part = {"bias": sigma[:, 0].tolist(), "K": sigma[:, 1:4].tolist()}
             if triad == "accelerometer" and self.model.accelerometer_K2:
                 part["K2"] = np.diag(sigma[:, 4:7]).tolist()
@@ -361,14 +400,15 @@ class CalibrationResult:
 
     def mean_absolute_error(self) -> dict[str, np.ndarray]:
         """Per triad, per sensor axis: mean over tests of |test-mean residual| (the paper's Table 1)."""
-        return {triad: np.mean([np.abs(r.mean[triad]) for r in self.residuals], axis=0) for triad in TRIADS}
+        return {triad: np.mean([np.abs(r.mean[triad]) for r in self.residuals if triad in r.use], axis=0)
+                for triad in TRIADS}
 
     def residual_rms(self) -> dict[str, np.ndarray]:
         """Per triad, per sensor axis: RMS over all samples of the residual."""
         out = {}
         for triad in TRIADS:
-            total = sum(r.n * r.rms[triad] ** 2 for r in self.residuals)
-            out[triad] = np.sqrt(total / sum(r.n for r in self.residuals))
+            users = [r for r in self.residuals if triad in r.use]
+            out[triad] = np.sqrt(sum(r.n * r.rms[triad] ** 2 for r in users) / sum(r.n for r in users))
         return out
 
 
@@ -425,46 +465,147 @@ def _solve_triad(statistics: Sequence[TestStatistics], triad: str, model: Calibr
     return values, covariance, (basis @ values).reshape(3, 7)
 
 
+#: How weights are chosen when no noise densities are given: "tests" -- each test's own white-noise level
+#: per sensor axis (pooled over a plan's noise group), "pooled" -- one level per sensor axis for all tests
+#: (what the generated calibrators do).
+WEIGHTINGS = ("tests", "pooled")
+
+
+def _within_test_density(stats: TestStatistics, triad: str, theta: np.ndarray) -> tuple[np.ndarray, int]:
+    """(squares, dof): per axis the sum of squared residuals about the test's own mean residual, scaled by
+    1/fs so that its expectation is density^2 per degree of freedom, and its n - 1 degrees of freedom.
+    About the test's own mean: a shifted test mean (bias instability) is not white noise."""
+    triad_stats = stats.triads[triad]
+    mean = triad_stats.mean_e - theta @ triad_stats.mean_z
+    squares = _residual_sum_of_squares(triad_stats, theta) - triad_stats.n * mean ** 2
+    return np.maximum(squares, 0.0) / stats.sample_rate, triad_stats.n - 1
+
+
+def _test_densities(statistics: Sequence[TestStatistics], triad: str, model: CalibrationModel,
+                    rates: np.ndarray, used: np.ndarray, weighting: str) -> tuple[np.ndarray, np.ndarray]:
+    """(tests, 3) noise density per test and sensor axis, and the (3,) summary density, both from the
+    residuals of an equally weighted first solution."""
+    unit = np.where(used, 1.0 / rates, 0.0)[:, None].repeat(3, axis=1)  # equal per second of data
+    _, _, theta = _solve_triad(statistics, triad, model, unit)
+    users = [s for s, u in zip(statistics, used) if u]
+    if weighting == "pooled":
+        # Squares scaled by 1/fs: their expectation is density^2 per sample, whatever the rate.
+        rss = sum(_residual_sum_of_squares(s.triads[triad], theta) / s.sample_rate for s in users)
+        dof = sum(s.n for s in users) - np.array([len(model.columns(triad, i)) for i in range(3)])
+        if np.any(dof <= 0):
+            raise CalibrationError(f"{triad}: {dof.min()} degrees of freedom left for the noise estimate")
+        density = np.sqrt(rss / dof)
+        return np.where(used[:, None], density[None, :], np.nan), density
+    within = [_within_test_density(s, triad, theta) for s in statistics]
+    own = np.array([u and not s.mean_only and dof > 0 for s, u, (_, dof) in zip(statistics, used, within)])
+    if not own.any():
+        raise CalibrationError(f"{triad}: no test whose own samples give its noise level (only turn tests)")
+    densities = np.full((len(statistics), 3), np.nan)
+    for k in np.flatnonzero(own):
+        squares, dof = within[k]
+        densities[k] = np.sqrt(squares / dof)
+    for group in {s.group for s, o in zip(statistics, own) if o and s.group is not None}:
+        members = [k for k in np.flatnonzero(own) if statistics[k].group == group]
+        pooled = np.sqrt(sum(within[k][0] for k in members) / sum(within[k][1] for k in members))
+        densities[members] = pooled
+    summary = np.sqrt(sum(within[k][0] for k in np.flatnonzero(own)) / sum(within[k][1] for k in np.flatnonzero(own)))
+    # Tests that cannot measure their own noise (turns at an unknown rate profile) get the median level of
+    # those that can: their samples vary with the motion, their mean does not.
+    borrowed = used & ~own
+    densities[borrowed] = np.median(densities[own], axis=0)
+    # A test without noise (synthetic data) would get an infinite weight: floor at a tiny fraction.
+    floor = 1e-9 * np.nanmax(densities, axis=0) + 1e-300
+    densities = np.where(used[:, None], np.maximum(densities, floor), np.nan)
+    return densities, summary
+
+
 def solve(statistics: Sequence[TestStatistics], model: CalibrationModel = CalibrationModel(),
-          noise: NoiseDensities | None = None, force: bool = False) -> CalibrationResult:
+          noise: NoiseDensities | None = None, force: bool = False, weighting: str = "tests") -> CalibrationResult:
     """Weighted least squares of both triads from per-test statistics.
 
-    Weights: per sample 1 / (density^2 * fs_t), fs_t the test's sample rate, from the given noise
-    densities; without them the noise is estimated per sensor axis from the residual variance of an
-    equally weighted first solution, and the triad solved again with those weights (which changes the
-    solution only where a symmetric K couples the sensor axes; elsewhere a constant weight per axis
-    changes only the covariance). Coefficients the plan cannot determine are refused (see
+    Weights: per sample 1 / (density^2 * fs_t), fs_t the test's sample rate. Densities are given
+    (`noise`), or estimated from the residuals of an equally weighted first solution: per test and sensor
+    axis from its samples' scatter about the test's own mean (`weighting="tests"`, pooled over a plan's
+    noise group; a turn test takes the median of the others), or one per sensor axis over all samples
+    (`"pooled"`). A test calibrates only the triads in its `use`. The test means are then checked for
+    scatter beyond white noise per scatter group (`_scatter_scale`), tests whose noise is far beyond their
+    group's are flagged (`flag_noisy_tests`), and coefficients the plan cannot determine are refused (see
     `check_determined`) unless `force`.
     """
     statistics = list(statistics)
     if not statistics:
         raise CalibrationError("no tests to calibrate from")
+    if weighting not in WEIGHTINGS:
+        raise CalibrationError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
     rates = np.array([s.sample_rate for s in statistics])
     solutions = {}
     for triad in TRIADS:
         names, entries = model.parameter_names(triad), model.parameter_entries(triad)
+        used = np.array([triad in s.use for s in statistics])
+        if not used.any():
+            raise CalibrationError(f"no test uses the {triad} (plan `use:`)")
         if noise is not None:
-            densities = noise.density(triad).copy()
+            summary = noise.density(triad).copy()
+            densities = np.where(used[:, None], summary[None, :], np.nan)
         else:
-            # Equal weights (per second of data, so tests at other rates count by duration).
-            _, _, theta = _solve_triad(statistics, triad, model, np.repeat(1.0 / rates[:, None], 3, axis=1))
-            # Squares scaled by 1/fs: their expectation is density^2 per sample, whatever the rate.
-            rss = sum(_residual_sum_of_squares(s.triads[triad], theta) / r for s, r in zip(statistics, rates))
-            dof = sum(s.n for s in statistics) - np.array([len(model.columns(triad, i)) for i in range(3)])
-            if np.any(dof <= 0):
-                raise CalibrationError(f"{triad}: {dof.min()} degrees of freedom left for the noise estimate")
-            densities = np.sqrt(rss / dof)
-        weights = 1.0 / (densities[None, :] ** 2 * rates[:, None])
+            densities, summary = _test_densities(statistics, triad, model, rates, used, weighting)
+        weights = np.where(used[:, None], 1.0 / (np.nan_to_num(densities, nan=1.0) ** 2 * rates[:, None]), 0.0)
         values, covariance, theta = _solve_triad(statistics, triad, model, weights)
-        solutions[triad] = TriadSolution(names, entries, values, covariance, theta, densities,
-                                         "given" if noise is not None else "residual")
-    residuals = [_test_residual(s, solutions) for s in statistics]
+        solutions[triad] = TriadSolution(names, entries, values, covariance, theta, summary,
+                                         "given" if noise is not None else
+                                         ("residual" if weighting == "pooled" else "residual per test"),
+                                         test_density=densities, weights=weights)
+    residuals = [_test_residual(k, s, solutions) for k, s in enumerate(statistics)]
+    flags = flag_noisy_tests(statistics, solutions)
     for triad in TRIADS:
-        _scatter_scale(solutions[triad], residuals, triad, model)
-    result = CalibrationResult(model, solutions, residuals, statistics)
+        # A flagged test's mean is off by its disturbance, not by the group's instability: left out of the test.
+        excluded = {(f.index, f.axis) for f in flags if f.triad == triad}
+        _scatter_scale(solutions[triad], residuals, statistics, triad, model, excluded, weighting == "pooled")
+    result = CalibrationResult(model, solutions, residuals, statistics, flags)
     if not force:
         check_determined(result)
     return result
+
+
+#: A test whose noise density on some sensor axis exceeds this multiple of its scatter group's median is
+#: flagged (its own weights already keep it from inflating the others' sigmas).
+NOISY_TEST_FACTOR = 3.0
+
+
+@dataclass(frozen=True)
+class NoisyTest:
+    name: str  # 'test 7 (description)'
+    index: int  # position in the statistics
+    triad: str
+    axis: int
+    density: float  # its noise density
+    group_median: float  # the median density of its scatter group
+
+    def __str__(self) -> str:
+        return (f"{self.name}: {self.triad} {AXES[self.axis]} noise {self.density / self.group_median:.1f}x its "
+                "group's median")
+
+
+def flag_noisy_tests(statistics: Sequence[TestStatistics], solutions: dict[str, "TriadSolution"]) -> list[NoisyTest]:
+    """Tests whose own noise level is far beyond (NOISY_TEST_FACTOR) the median of their scatter group
+    (groups of three tests or more; the median is robust: one disturbed test does not move it)."""
+    flags = []
+    for triad in TRIADS:
+        densities = solutions[triad].test_density
+        groups: dict[str, list[int]] = {}
+        for k, s in enumerate(statistics):
+            if triad in s.use and not s.mean_only:
+                groups.setdefault(s.scatter_group, []).append(k)
+        for members in groups.values():
+            if len(members) < 3:
+                continue
+            median = np.median(densities[members], axis=0)
+            for k in members:
+                for axis in range(3):
+                    if densities[k, axis] > NOISY_TEST_FACTOR * median[axis]:
+                        flags.append(NoisyTest(statistics[k].name, k, triad, axis, float(densities[k, axis]),
+                                               float(median[axis])))
+    return flags
 
 
 #: The magnitude a coefficient of a working INS is expected not to exceed (SI), by kind: a sigma above
@@ -511,44 +652,84 @@ def _chi_square_quantile(dof: int, z: float = SCATTER_LEVEL_Z) -> float:
     return dof * (1.0 - 2.0 / (9.0 * dof) + z * np.sqrt(2.0 / (9.0 * dof))) ** 3
 
 
-def _scatter_scale(solution: TriadSolution, residuals: list, triad: str, model: CalibrationModel) -> None:
-    """Scale a sensor axis's sigmas when its test means scatter significantly more than white noise.
+def _scatter_scale(solution: TriadSolution, residuals: list, statistics: Sequence[TestStatistics], triad: str,
+                   model: CalibrationModel, excluded: set[tuple[int, int]] = frozenset(), pooled: bool = False) -> None:
+    """Scale the sigmas where the test means of a scatter group scatter significantly more than white noise.
 
     White-noise weights give the Cramer-Rao sigma of the model, which is honest only if the noise is
     white. Bias instability moves each test's mean by more than its white-noise sigma, and longer
-    dwells do not help (calibration-primer.md). The per-test mean residuals, normalised by their
-    white-noise sigma, are then chi-square with (tests - parameters) degrees of freedom; when their
-    sum exceeds the 99 % point, the axis's covariance is scaled by chi^2 / dof (the Birge ratio),
-    so that its sigmas include the observed scatter. Coefficients do not change.
+    dwells do not help (calibration-primer.md). Per scatter group (a plan's noise group, else the tests of
+    one type) and sensor axis, the test means normalised by their white-noise sigma are chi-square with
+    sum_t (1 - h_t) degrees of freedom, h_t the leverage of test t's mean in the fit. Where the group alone
+    exceeds the 99 % point, or all groups together do and this group's chi^2 exceeds its dof, the group's
+    tests count with s^2 = chi^2 / dof times their white-noise variance (the Birge ratio) in the
+    covariance, C (sum_t s_t^2 I_t) C, C the white-noise covariance and I_t test t's information;
+    coefficients do not change. One overall ratio would let a turbulent group inflate a quiet one's sigmas;
+    the overall test keeps the power that small groups alone lack. Tests in `excluded` ((test, axis), the
+    flagged ones) do not count: a one-off disturbance must not inflate every sigma. `pooled` (the pooled
+    weighting, as the generated calibrators): all tests one group, tests - coefficients degrees of freedom.
     """
+    basis = model.basis(triad)
+    covariance = solution.covariance
+    scales = np.ones((len(statistics), 3))
+    groups: dict[str, list[int]] = {}
+    for k, s in enumerate(statistics):
+        if triad in s.use:
+            groups.setdefault("all" if pooled else s.scatter_group, []).append(k)
     sets = model.parameter_entry_sets(triad)
-    factor = np.ones(len(sets))
     for axis in range(3):
-        touching = [k for k, entries in enumerate(sets) if any(i == axis for i, _ in entries)]
-        dof = len(residuals) - len(touching)
-        if dof < 3:
-            continue
-        chi2 = sum(float(r.mean[triad][axis] / r.mean_sigma[triad][axis]) ** 2 for r in residuals)
-        if chi2 > _chi_square_quantile(dof):
-            scale = np.sqrt(chi2 / dof)
-            solution.sigma_scale[axis] = scale
-            factor[touching] = np.maximum(factor[touching], scale)  # a shared coefficient: the larger
-    solution.covariance *= np.outer(factor, factor)
+        rows = basis[7 * axis:7 * axis + 7]
+        tested = {}
+        for group, members in groups.items():
+            chi2 = dof = 0.0
+            for k in members:
+                if (k, axis) in excluded:
+                    continue
+                r = residuals[k]
+                mean_regressor = statistics[k].triads[triad].mean_z @ rows
+                chi2 += float(r.mean[triad][axis] / r.mean_sigma[triad][axis]) ** 2
+                dof += 1.0 - float(mean_regressor @ covariance @ mean_regressor) / r.mean_sigma[triad][axis] ** 2
+            if pooled:
+                counted = sum((k, axis) not in excluded for k in members)
+                dof = counted - sum(any(i == axis for i, _ in entries) for entries in sets)
+            tested[group] = (chi2, dof)
+        total_chi2, total_dof = (sum(v[i] for v in tested.values()) for i in (0, 1))
+        overall = total_dof >= 3 and total_chi2 > _chi_square_quantile(total_dof)
+        for group, (chi2, dof) in tested.items():
+            alone = dof >= 3 and chi2 > _chi_square_quantile(dof)
+            scale = float(np.sqrt(chi2 / dof)) if (alone or (overall and dof >= 1 and chi2 > dof)) else 1.0
+            solution.scatter.append((group, axis, len(groups[group]), chi2, dof, scale))
+            scales[groups[group], axis] = scale
+            solution.sigma_scale[axis] = max(solution.sigma_scale[axis], scale)
+    if np.all(scales == 1.0):
+        return
+    middle = np.zeros_like(covariance)
+    for k, s in enumerate(statistics):
+        for axis in range(3):
+            rows = basis[7 * axis:7 * axis + 7]
+            weight = solution.weights[k, axis] * scales[k, axis] ** 2
+            if weight:
+                middle += weight * rows.T @ s.triads[triad].S_zz @ rows
+    solution.white_covariance = covariance
+    solution.covariance = covariance @ middle @ covariance
 
 
-def _test_residual(stats: TestStatistics, solutions: dict[str, TriadSolution]) -> TestResidual:
+def _test_residual(k: int, stats: TestStatistics, solutions: dict[str, TriadSolution]) -> TestResidual:
     mean, rms, mean_sigma = {}, {}, {}
     for triad in TRIADS:
         s, theta = stats.triads[triad], solutions[triad].theta
         mean[triad] = s.mean_e - theta @ s.mean_z
         rms[triad] = np.sqrt(np.maximum(_residual_sum_of_squares(s, theta), 0.0) / s.n)
-        mean_sigma[triad] = solutions[triad].noise_density / np.sqrt(stats.duration)
-    return TestResidual(stats.test_id, stats.type, stats.axis, stats.n, mean, rms, mean_sigma)
+        density = solutions[triad].test_density[k]
+        if triad not in stats.use:  # not fitted: its residual is shown against the triad's typical noise
+            density = solutions[triad].noise_density
+        mean_sigma[triad] = density / np.sqrt(stats.duration)
+    return TestResidual(stats.test_id, stats.type, stats.axis, stats.n, mean, rms, mean_sigma, stats.use)
 
 
 def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),
               noise: NoiseDensities | None = None, progress: bool | None = None,
-              force: bool = False) -> CalibrationResult:
+              force: bool = False, weighting: str = "tests") -> CalibrationResult:
     """Accumulate each segment's statistics and solve (the end-to-end estimator)."""
     segments = list(segments)
     if progress is None:  # a bar only where someone waits: long recordings on a terminal
@@ -559,7 +740,7 @@ def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = Calibra
         from tqdm import tqdm
 
         segments = tqdm(segments, desc="accumulating tests", unit="test")
-    return solve([accumulate(segment) for segment in segments], model, noise, force)
+    return solve([accumulate(segment) for segment in segments], model, noise, force, weighting)
 
 
 def stacked_lstsq(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
-from .estimator import AXES, TRIADS, CalibrationResult
+from .estimator import AXES, NOISY_TEST_FACTOR, TRIADS, CalibrationResult
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
 from ..model.documents import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
 from ..units import ARCSEC
@@ -86,17 +86,21 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
                          joint=None, origin: dict | None = None) -> dict:
     """The calibration.json document; `origin` is `provenance(...)` (station, plan, version, created, device)."""
     values = result.imu_model().to_dict()
-    sigmas = result.sigma_model()
+    sigmas, white_sigmas = result.sigma_model(), result.sigma_model(white=True)
     document = {"schema": SCHEMA, **(origin or provenance("", "")), "units": UNITS,
                 "model": result.model.to_dict(), "compensation": compensation}
     for triad in TRIADS:
         solution = result.solutions[triad]
         document[triad] = {**values[triad], "sigma": sigmas[triad], "noise_density": solution.noise_density.tolist(),
                            "noise_source": solution.noise_source,
-                           "sigma_scale": solution.sigma_scale.tolist(),
+                           "sigma_scale": solution.sigma_scale.tolist(), "white_sigma": white_sigmas[triad],
+                           "scatter": [{"group": g, "axis": AXES[a], "tests": n, "chi2": c, "dof": d, "scale": k}
+                                       for g, a, n, c, d, k in solution.scatter],
                            "covariance": {"names": solution.names, "matrix": solution.covariance.tolist()}}
     document["hashes"] = dict(hashes)
-    document["residuals"] = [{"test_id": r.test_id, "type": r.type, "axis": r.axis, "n": r.n,
+    document["flags"] = [{"test": f.name, "triad": f.triad, "axis": AXES[f.axis], "noise_density": f.density,
+                          "group_median": f.group_median} for f in result.flags]
+    document["residuals"] = [{"test_id": r.test_id, "type": r.type, "axis": r.axis, "n": r.n, "use": list(r.use),
                               **{f"{t}_mean": r.mean[t].tolist() for t in TRIADS},
                               **{f"{t}_rms": r.rms[t].tolist() for t in TRIADS}} for r in result.residuals]
     if joint is not None:
@@ -224,14 +228,38 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
 
 def _scatter_note(result) -> str:
     """Say where the test means scatter more than white noise explains, and what was done about it."""
-    scaled = [f"{t} {AXES[a]} x{result.solutions[t].sigma_scale[a]:.2f}" for t in TRIADS for a in range(3)
-              if result.solutions[t].sigma_scale[a] > 1.0]
+    scaled = [f"{t} {AXES[a]} ({group} tests) x{scale:.2f}" for t in TRIADS
+              for group, a, _, _, _, scale in result.solutions[t].scatter if scale > 1.0]
+    groups = sorted({g for t in TRIADS for g, *_ in result.solutions[t].scatter})
+    tested = f"tested per group of tests ({', '.join(groups)}) and sensor axis, chi-square at 99 %"
     if not scaled:
-        return ("The test means scatter as white noise predicts (chi-square test at 99 %): the sigmas are the "
+        return (f"The test means scatter as white noise predicts ({tested}): the sigmas are the "
                 "white-noise (Cramer-Rao) sigmas of the model.")
-    return ("The test means scatter more than white noise predicts (chi-square test at 99 %; bias instability "
-            "or unmodelled errors), so these sigmas are scaled by the Birge ratio sqrt(chi^2/dof): "
+    return (f"The test means scatter more than white noise predicts ({tested}; bias instability "
+            "or unmodelled errors), so the sigmas are scaled by the Birge ratio sqrt(chi^2/dof) of these groups: "
             + ", ".join(scaled) + ". Longer dwells do not reduce this part.")
+
+
+def _weights_note(result) -> str:
+    """Which tests each triad has, how they were weighted, and the tests flagged as far noisier than their group."""
+    counts = []
+    for t in TRIADS:
+        users = [s for s in result.statistics if t in s.use]
+        kinds = [s.type for s in users]
+        counts.append(f"{t} {len(users)} tests (" + ", ".join(f"{kinds.count(k)} {k}" for k in dict.fromkeys(kinds))
+                      + ")")
+    text = "Tests per triad: " + "; ".join(counts) + "."
+    if any(s.use != TRIADS for s in result.statistics):
+        text += (" Tests that do not use a triad (plan `use:`) are not fitted for it; their residuals for it are "
+                 "shown for information.")
+    if any(result.solutions[t].noise_source == "residual per test" for t in TRIADS):
+        text += (" Each test is weighted by its own white-noise level per sensor axis (its samples' scatter about "
+                 "its mean; pooled over a plan `group:`; turn tests take the median of the others).")
+    if result.flags:
+        text += (" **Tests whose noise is far beyond their group's** (more than "
+                 f"{NOISY_TEST_FACTOR:g}x the group median; weighted down by their own level, check them): "
+                 + "; ".join(str(f) for f in result.flags) + ".")
+    return text
 
 
 def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[str, str], compensation: bool,
@@ -256,7 +284,7 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
              + ", ".join(f"{v * 60:.4f}" for v in result.solutions["accelerometer"].noise_density)
              + " m/s/sqrt(h); gyro ARW "
              + ", ".join(f"{v / (np.pi / 180) * 60:.4f}" for v in result.solutions["gyroscope"].noise_density)
-             + " deg/sqrt(h).", "", _scatter_note(result), "",
+             + " deg/sqrt(h).", "", _weights_note(result), "", _scatter_note(result), "",
              "## Mean absolute error of the test means (the paper's Table 1)", "", mae_table(variants), "",
              "Residual RMS over all samples: accelerometer "
              + ", ".join(f"{v / MICRO_G:.1f}" for v in rms["accelerometer"]) + " micro-g; gyro "

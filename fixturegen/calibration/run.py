@@ -51,14 +51,14 @@ def recording_hash(recording: Recording) -> str:
 
 def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | None = None, compensation: bool = True,
                    estimate_deviations: bool = False, deviation_priors: bool = True,
-                   progress: bool | None = None, force: bool = False) -> CalibrationRun:
+                   progress: bool | None = None, force: bool = False, weighting: str = "tests") -> CalibrationRun:
     """Calibrate `recording` against `plan`'s references, with the fixture's measured deviations
     (`compensation=True`) or with none; the other variant is run too, for the Table 1 comparison.
 
     `estimate_deviations`: also estimate the deviations and the table azimuth (Gauss-Newton, CasADi),
     with the station file's measurements as priors, or from the data alone (`deviation_priors=False`;
     the azimuth keeps its prior), which needs them observable. A coefficient the plan does not determine is
-    refused (FixtureError naming it, exit 2 in the CLI) unless `force`."""
+    refused (FixtureError naming it, exit 2 in the CLI) unless `force`. `weighting`: estimator.WEIGHTINGS."""
     from .observability import PlanFunctions, analyse, bins_from_segments
     from .segments import reference_models, segments
 
@@ -68,7 +68,7 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
         reference = reference_models(plan, "measured" if compensated else "zero")
         tests = segments(plan, recording, reference)
         try:
-            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force))
+            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force, weighting=weighting))
         except CalibrationError as error:
             rank = "not observable" in str(error) or "no test excites" in str(error)  # forcing cannot help
             raise FixtureError(Location(str(plan.path), field="model"), str(error),

@@ -49,6 +49,10 @@ class Segment:
     from_encoders: bool = False
     trimmed: int = 0  # samples dropped after the whole turns
     duration_s: float = 0.0  # n * dt: the time the samples cover
+    use: tuple[str, ...] = ("accelerometer", "gyroscope")  # the triads this test calibrates (plan `use:`)
+    group: str | None = None  # the plan's noise group
+    description: str = ""
+    mean_only: bool = False  # only the test-mean references are known (a turn at an unknown rate profile)
 
     @property
     def n(self) -> int:
@@ -169,7 +173,7 @@ def segments(plan: Plan, recording: Recording,
         result.append(Segment(test_id, test.type, test.axis, time, recording.acc[rows],
                               recording.gyr[rows], f_ref, w_ref, test.mounting or DEFAULT_MOUNTING,
                               test.rate_rad_s or 0.0, tilt, index, recording.has_encoders, trimmed,
-                              len(time) * dt))
+                              len(time) * dt, test.use, test.group, test.description))
     return result
 
 

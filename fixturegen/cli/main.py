@@ -121,7 +121,8 @@ def cmd_calibrate(args) -> int:
         "gyroscope_G": "full" if args.G else args.G_form})
     run = calibrate_plan(plan, recording, model, compensation=not args.no_compensation,
                          estimate_deviations=args.estimate_deviations,
-                         deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force)
+                         deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force,
+                         weighting=args.weights)
     calibration, report = write_outputs(run, args.out, args.device_id)
     print(summary_text(run.result))
     print(f"wrote {calibration} and {report}")
@@ -282,6 +283,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--K2", action="store_true", help="estimate the accelerometer quadratic term")
     p.add_argument("--G", action="store_true", help="estimate the full gyro g-sensitivity (= --G-form full)")
     p.add_argument("--G-form", choices=["none", "diagonal", "full"], help="gyro g-sensitivity terms to estimate")
+    p.add_argument("--weights", choices=["tests", "pooled"], default="tests",
+                   help="tests: each test weighted by its own noise level (default); pooled: one level per sensor axis")
     p.add_argument("--force", action="store_true",
                    help="calibrate even when the plan does not determine a coefficient (sigma above its expected size)")
     p.add_argument("--progress", action="store_true", default=None,

@@ -34,7 +34,9 @@ DEFAULT_MOUNTING = "default"
 #: Whole turns must fill a whole number of samples to this relative tolerance (docs/test-plans.md).
 _WHOLE_SAMPLES_TOLERANCE = 1e-6
 
-_STATIC_KEYS = {"id", "type", "description", "tilt", "index", "duration", "mounting"}
+_STATIC_KEYS = {"id", "type", "description", "tilt", "index", "duration", "mounting", "use", "group"}
+#: What a test may calibrate (`use:`): the triads, by the names the estimator uses.
+TRIAD_NAMES = ("accelerometer", "gyroscope")
 _RATE_KEYS = _STATIC_KEYS | {"axis", "rate", "turns"}
 
 
@@ -83,6 +85,8 @@ class TestSpec:
     mounting: str | None = None
     description: str = ""
     location: Location | None = field(default=None, compare=False)
+    use: tuple[str, ...] = TRIAD_NAMES  # the triads this test calibrates
+    group: str | None = None  # noise group: tests that share a noise level and a scatter test
 
 
 @dataclass(frozen=True)
@@ -210,13 +214,14 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
         raise FixtureError(item.value_location("mounting"), f"unknown mounting {mounting!r}",
                            f"defined mountings: {', '.join(mountings)}")
     description = str(item.get("description", ""))
+    extras = {"use": _use(item, test_id), "group": None if item.get("group") is None else str(item.get("group"))}
     if test_type == "static":
         if "duration" not in item.data:
             raise FixtureError(item.here(), f"static test {test_id}: missing key 'duration'", "e.g. 'duration: 60 s'")
         duration = _positive(item, "duration", quantity(item, "duration", TIME_UNITS, "duration", "60 s"),
                              "duration", "60 s")
         test = TestSpec(test_id, "static", angle("tilt"), angle("index"), duration, mounting=mounting,
-                        description=description, location=item.here())
+                        description=description, location=item.here(), **extras)
     else:
         for key, hint in (("axis", "'axis: index' or 'axis: tilt'"), ("rate", "e.g. 'rate: 10 deg/s'")):
             if key not in item.data:
@@ -251,12 +256,24 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
         fixed = angle(other)
         start = angle(axis, 0.0)
         tilt, index = (start, fixed) if axis == "tilt" else (fixed, start)
-        test = TestSpec(test_id, "rate", tilt, index, duration, axis, rate, turns, mounting, description, item.here())
+        test = TestSpec(test_id, "rate", tilt, index, duration, axis, rate, turns, mounting, description, item.here(),
+                        **extras)
     if duration * sample_rate < 2 - 1e-9:
         raise FixtureError(item.value_location("duration") if "duration" in item.data else item.here(),
                            f"test {test_id} lasts {duration:g} s, less than two samples at {sample_rate:g} Hz",
                            "give a duration of at least two sample intervals")
     return test
+
+
+def _use(item: Node, test_id: int) -> tuple[str, ...]:
+    """The test's `use:` list (default both triads), each named once."""
+    if "use" not in item.data:
+        return TRIAD_NAMES
+    use = [str(name) for name in item.data["use"]]
+    if len(set(use)) != len(use):
+        raise FixtureError(item.value_location("use"), f"test {test_id}: use lists a triad twice: {use}",
+                           "e.g. 'use: [gyroscope]'")
+    return tuple(name for name in TRIAD_NAMES if name in use)
 
 
 def load_plan(path: str | Path) -> Plan:

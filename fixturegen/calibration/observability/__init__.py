@@ -318,11 +318,29 @@ class Bins:
     node_index_rate: np.ndarray  # (B, m)
     node_weight: np.ndarray  # (B, m), rows sum to 1
     mounting: np.ndarray | None = None  # (B,) mounting name of each bin's test; None: all 'default'
+    #: (B, 2) whether the bin's test calibrates each triad (TRIADS order; plan `use:`); None: all do.
+    use: np.ndarray | None = None
+    type: np.ndarray | None = None  # (B,) the test type of each bin; None: unknown
 
     def __post_init__(self):
         if self.mounting is None:
             self.mounting = np.full(self.test_id.shape, DEFAULT_MOUNTING, dtype=object)
         self.mounting = np.asarray(self.mounting, dtype=object)
+        if self.use is None:
+            self.use = np.ones((self.test_id.shape[0], len(TRIADS)), bool)
+        if self.type is None:
+            self.type = np.full(self.test_id.shape, "", dtype=object)
+
+    def triad_counts(self) -> str:
+        """What each triad has: 'accelerometer 16 tests (16 static); gyroscope 22 tests (16 static, 6 rate)'."""
+        parts = []
+        for t, triad in enumerate(TRIADS):
+            tests = dict.fromkeys(zip(self.mounting[self.use[:, t]], self.test_id[self.use[:, t]],
+                                      self.type[self.use[:, t]]))
+            kinds = [k for *_, k in tests]
+            detail = ", ".join(f"{kinds.count(k)} {k}" for k in dict.fromkeys(kinds) if k)
+            parts.append(f"{triad} {len(tests)} tests" + (f" ({detail})" if detail else ""))
+        return "; ".join(parts)
 
     @property
     def duration(self) -> np.ndarray:
@@ -342,10 +360,11 @@ def _segment_angles(segment: SegmentLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.radians(10.0)) -> Bins:
-    rows, mountings = [], []
+    rows, mountings, uses, types = [], [], [], []
     for segment in segments:
         tilt, index = _segment_angles(segment)
         start_count = len(rows)
+        use = [triad in (getattr(segment, "use", None) or TRIADS) for triad in TRIADS]
         time = np.asarray(segment.time, float)
         acc, gyr = np.asarray(segment.acc, float), np.asarray(segment.gyr, float)
         n = time.shape[0]
@@ -356,6 +375,8 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
             rows.append((segment.test_id, n, rate_hz, acc.mean(0), gyr.mean(0), np.full(3, tilt.mean()),
                          np.full(3, index.mean()), 0.0, 0.0))
             mountings.append(getattr(segment, "mounting", None) or DEFAULT_MOUNTING)
+            uses.append(use)
+            types.append(segment.type)
             continue
         step = max(abs(tilt_rate), abs(index_rate)) / rate_hz  # table angle per sample
         per_bin = max(1, int(round(bin_angle / step)))
@@ -372,11 +393,14 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
             rows.append((segment.test_id, count, rate_hz, acc[part].mean(0), gyr[part].mean(0), node_t, node_i,
                          tilt_rate, index_rate))
         mountings += [getattr(segment, "mounting", None) or DEFAULT_MOUNTING] * (len(rows) - start_count)
+        uses += [use] * (len(rows) - start_count)
+        types += [segment.type] * (len(rows) - start_count)
     return Bins(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], float),
                 np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
                 np.array([r[5] for r in rows]), np.array([r[6] for r in rows]),
                 np.array([np.full(3, r[7]) for r in rows]), np.array([np.full(3, r[8]) for r in rows]),
-                np.tile(GL_WEIGHTS, (len(rows), 1)), np.array(mountings, dtype=object))
+                np.tile(GL_WEIGHTS, (len(rows), 1)), np.array(mountings, dtype=object),
+                np.array(uses, bool).reshape(-1, len(TRIADS)), np.array(types, dtype=object))
 
 
 @dataclass
@@ -390,6 +414,7 @@ class _PlannedSegment:
     tilt: np.ndarray
     index: np.ndarray
     mounting: str
+    use: tuple[str, ...] = TRIADS
 
 
 def bins_from_plan(plan, bin_angle: float = np.radians(10.0)) -> Bins:
@@ -401,7 +426,7 @@ def bins_from_plan(plan, bin_angle: float = np.radians(10.0)) -> Bins:
         tilt, index = plan.table_angles(test, time)
         empty = np.full((time.shape[0], 3), np.nan)
         segments.append(_PlannedSegment(test.id, test.type, test.axis, time, empty, empty, tilt, index,
-                                        test.mounting or DEFAULT_MOUNTING))
+                                        test.mounting or DEFAULT_MOUNTING, test.use))
     return bins_from_segments(segments, bin_angle)
 
 
@@ -458,7 +483,7 @@ def _bin_design(functions: StationFunctions, bins: Bins, model: CalibrationModel
         density = noise.density(triad)
         for axis in range(3):
             row = 3 * t + axis
-            scale = root_counts / density[axis]
+            scale = root_counts / density[axis] * bins.use[:, t]  # a test that does not use the triad: no rows
             for c, (label_triad, _, entries) in enumerate(labels):
                 for i, j in entries:
                     if label_triad == triad and i == axis:
@@ -557,7 +582,7 @@ class IdentifiabilityReport:
         lines = [f"Identifiability: {len(self.coefficient_names)} sensor coefficients "
                  f"({_model_phrase(self.model)}) and station parameters {', '.join(self.parameter_names)}.",
                  f"Rank of the whitened Jacobian: {self.rank} of {len(self.coefficient_names) + len(self.parameter_names)}.",
-                 ""]
+                 f"Tests per triad: {self.bins.triad_counts()}.", ""]
         multiple = len(self.functions.mountings) > 1
         if multiple:
             lines[1:1] = _mounting_lines(self.functions)
@@ -841,10 +866,11 @@ class _JointProblem:
         # Bins grouped by mounting, in order of first appearance: the measured means follow that order.
         self.order = np.concatenate([np.flatnonzero(bins.mounting == name) for name in dict.fromkeys(bins.mounting)])
         root_duration = np.sqrt(bins.duration[self.order])[None, :]
+        use = bins.use[self.order].T.astype(float)  # (2, B): a bin whose test does not use a triad has no residual
         acc_mean = ca.MX.sym("acc", 3, self.n_bins)
         gyr_mean = ca.MX.sym("gyr", 3, self.n_bins)
-        residual_acc = (acc_mean - ca.horzcat(*means_acc)) * ca.DM(root_duration / noise.accelerometer[:, None])
-        residual_gyr = (gyr_mean - ca.horzcat(*means_gyr)) * ca.DM(root_duration / noise.gyroscope[:, None])
+        residual_acc = (acc_mean - ca.horzcat(*means_acc)) * ca.DM(root_duration * use[0] / noise.accelerometer[:, None])
+        residual_gyr = (gyr_mean - ca.horzcat(*means_gyr)) * ca.DM(root_duration * use[1] / noise.gyroscope[:, None])
         pieces = [ca.vec(residual_acc), ca.vec(residual_gyr)]
         rows = np.flatnonzero(prior_mask)
         if rows.size:
