@@ -193,7 +193,7 @@ def test_unknown_top_level_key(tmp_path):
 
 def test_unknown_key_in_a_test(tmp_path):
     error = _error(tmp_path, HEAD + "tests:\n  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, duraton: 1 s}\n")
-    _check(error, 6, "duraton", "unknown key 'duraton'", "valid keys here: axis, description, duration")
+    _check(error, 6, "duraton", "unknown key 'duraton'", "valid keys here: angle, axis, description, duration")
 
 
 def test_rate_keys_in_a_static_test(tmp_path):

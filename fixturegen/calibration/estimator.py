@@ -366,6 +366,7 @@ class TestResidual:
     rms: dict[str, np.ndarray]  # triad -> (3,) per-sample RMS of (measured - model)
     mean_sigma: dict[str, np.ndarray]  # triad -> (3,) standard deviation of `mean` expected from white noise
     use: tuple[str, ...] = TRIADS
+    mean_only: bool = False  # a turn test without encoders: its per-sample residuals include the unknown motion
 
 
 @dataclass
@@ -404,10 +405,11 @@ class CalibrationResult:
                 for triad in TRIADS}
 
     def residual_rms(self) -> dict[str, np.ndarray]:
-        """Per triad, per sensor axis: RMS over all samples of the residual."""
+        """Per triad, per sensor axis: RMS over all samples of the residual (of the tests that use the triad and
+        whose per-sample references are known)."""
         out = {}
         for triad in TRIADS:
-            users = [r for r in self.residuals if triad in r.use]
+            users = [r for r in self.residuals if triad in r.use and not r.mean_only]
             out[triad] = np.sqrt(sum(r.n * r.rms[triad] ** 2 for r in users) / sum(r.n for r in users))
         return out
 
@@ -724,7 +726,8 @@ def _test_residual(k: int, stats: TestStatistics, solutions: dict[str, TriadSolu
         if triad not in stats.use:  # not fitted: its residual is shown against the triad's typical noise
             density = solutions[triad].noise_density
         mean_sigma[triad] = density / np.sqrt(stats.duration)
-    return TestResidual(stats.test_id, stats.type, stats.axis, stats.n, mean, rms, mean_sigma, stats.use)
+    return TestResidual(stats.test_id, stats.type, stats.axis, stats.n, mean, rms, mean_sigma, stats.use,
+                        stats.mean_only)
 
 
 def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),

@@ -264,7 +264,7 @@ def _weights_note(result) -> str:
 
 def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[str, str], compensation: bool,
                  comparison: CalibrationResult | None = None, identifiability=None, joint=None,
-                 title: str = "Calibration report") -> Path:
+                 title: str = "Calibration report", notes: tuple[str, ...] = ()) -> Path:
     """report.md with the coefficient table, the MAE table, residual plots and the identifiability text."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -278,6 +278,7 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
              f"References {'with' if compensation else 'without'} the fixture's measured deviations. "
              f"Model: {model_in_words(result.model.to_dict())}.", "",
              "Inputs: " + ", ".join(f"{k} `{v[:16]}...`" for k, v in hashes.items()), "",
+             *[line for note in notes for line in (f"**Note:** {note}", "")],
              "## Coefficients", "", coefficient_table(result), "",
              "Noise densities behind the weights ("
              + ", ".join(f"{t}: {result.solutions[t].noise_source}" for t in TRIADS) + "): accelerometer VRW "

@@ -147,11 +147,15 @@ def segments(plan: Plan, recording: Recording,
             else:
                 rows = (np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows)[keep]
                 grid = grid[keep]
-        if recording.has_encoders:
+        mean_only = False
+        if test.type == "turn":
+            tilt, index, tilt_rate, index_rate, mean_only = _turn_states(test, recording, rows, dt, where)
+        elif recording.has_encoders:
             tilt, index = recording.tilt[rows], recording.index[rows]
+            tilt_rate, index_rate = plan.table_rates(test)
         else:
             tilt, index = plan.table_angles(test, (grid + (1 if recording.from_increments else 0)) * dt)
-        tilt_rate, index_rate = plan.table_rates(test)
+            tilt_rate, index_rate = plan.table_rates(test)
         if test.type == "rate" and test.turns and recording.has_encoders:
             turning = tilt if test.axis == "tilt" else index
             travel = abs(turning[-1] - turning[0]) + abs(test.rate_rad_s) * dt
@@ -159,7 +163,7 @@ def segments(plan: Plan, recording: Recording,
                 raise FixtureError(where, f"the {test.axis} encoder travelled {math.degrees(travel):.4g} deg, "
                                    f"the plan's {test.turns} turn(s) are {360 * test.turns} deg",
                                    "check that the recording belongs to this plan (rates, turns, test ids)")
-        if recording.from_increments and test.type == "rate":
+        if recording.from_increments and test.type == "rate" or (recording.from_increments and mean_only):
             # Mean over [t - dt, t]: nodes inside the interval, angle going back at the commanded rate.
             back = (1.0 - GL_NODES[None, :]) * dt
             node_tilt = (tilt[:, None] - tilt_rate * back).ravel()
@@ -173,8 +177,38 @@ def segments(plan: Plan, recording: Recording,
         result.append(Segment(test_id, test.type, test.axis, time, recording.acc[rows],
                               recording.gyr[rows], f_ref, w_ref, test.mounting or DEFAULT_MOUNTING,
                               test.rate_rad_s or 0.0, tilt, index, recording.has_encoders, trimmed,
-                              len(time) * dt, test.use, test.group, test.description))
+                              len(time) * dt, test.use, test.group, test.description, mean_only))
+        if not plan.station.site.earth_rate:  # the site says: do not model the earth rate (azimuth unknown)
+            result[-1].w_ref = result[-1].w_ref - model.static(tilt, index)[1]
     return result
+
+
+def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: Location):
+    """(tilt, index, tilt_rate, index_rate, mean_only) of a turn test's samples.
+
+    With encoders: the recorded angles, and the turning rate as their time derivative. Without: the
+    profile is unknown, only the total angle; the samples are placed at a uniform rate over the recorded
+    duration (n dt), which gives the test-mean references exactly (the table rate's mean is angle / T
+    whatever the profile), and the estimator uses only the means (`mean_only`)."""
+    time = recording.time[rows]
+    n = time.shape[0]
+    if recording.has_encoders:
+        tilt, index = recording.tilt[rows], recording.index[rows]
+        turning = tilt if test.axis == "tilt" else index
+        rate = np.gradient(turning, time) if n > 1 else np.zeros(n)
+        travel = turning[-1] - turning[0] + (rate[-1] * dt if n else 0.0)
+        if abs(travel - test.angle_rad) > TURN_TOLERANCE_RAD + 0.02 * abs(test.angle_rad):
+            raise FixtureError(where, f"the {test.axis} encoder travelled {math.degrees(travel):.4g} deg, the plan's "
+                               f"turn is {math.degrees(test.angle_rad):.4g} deg",
+                               "check the turn's angle and sign in the plan against the recording")
+        zero = np.zeros(n)
+        return tilt, index, (rate if test.axis == "tilt" else zero), (rate if test.axis == "index" else zero), False
+    rate = test.angle_rad / (n * dt)  # the mean rate over the samples' span [t_0, t_0 + n dt)
+    start = test.tilt if test.axis == "tilt" else test.index
+    turning = start + rate * np.arange(n) * dt
+    tilt = turning if test.axis == "tilt" else np.full(n, test.tilt)
+    index = turning if test.axis == "index" else np.full(n, test.index)
+    return tilt, index, (rate if test.axis == "tilt" else 0.0), (rate if test.axis == "index" else 0.0), True
 
 
 __all__ = ["Segment", "segments", "reference_models"]

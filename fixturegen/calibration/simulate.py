@@ -267,7 +267,7 @@ def _ideal_outputs(model: ReferenceModel, imu: ImuModel, plan: Plan, test, times
                    increments: bool, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Noise-free sensor outputs as rates: instantaneous at `times`, or the mean over [t - dt, t]."""
     tilt_rate, index_rate = plan.table_rates(test)
-    if increments and test.type == "rate":
+    if increments and test.moves:
         nodes = (times[:, None] - dt + GL_NODES[None, :] * dt).ravel()
     else:  # a static test's outputs are constant: its interval mean is the value at any point
         nodes = times
@@ -275,7 +275,7 @@ def _ideal_outputs(model: ReferenceModel, imu: ImuModel, plan: Plan, test, times
     f, w = model.motion(tilt, index, tilt_rate, index_rate)
     acc = imu.accelerometer.forward(f)
     gyr = imu.gyroscope.forward(w, f)
-    if increments and test.type == "rate":
+    if increments and test.moves:
         acc = np.einsum("nkj,k->nj", acc.reshape(-1, 3, 3), GL_WEIGHTS)
         gyr = np.einsum("nkj,k->nj", gyr.reshape(-1, 3, 3), GL_WEIGHTS)
     return acc, gyr

@@ -155,6 +155,13 @@ def _report_skipped(skipped: list) -> None:
         print(f"fixturegen: plan not loaded, its calibrator is left out: {error.format()}", file=sys.stderr)
 
 
+def cmd_import(args) -> int:
+    from .importer import import_log
+
+    print(import_log(args.log, args.columns, args.out).text())
+    return EXIT_OK
+
+
 def cmd_generate(args) -> int:
     from ..codegen import generate
     from ..codegen.calibrator import find_plans, unsupported
@@ -297,6 +304,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("recording", type=Path, metavar="RECORDING", help=".csv or .npz")
     p.add_argument("--out", type=Path, required=True, help="output recording, .csv or .npz (same columns)")
     p.set_defaults(func=cmd_apply)
+
+    p = sub.add_parser("import", help="convert a foreign INS log (CSV) into a recording NPZ by a column map")
+    p.add_argument("log", type=Path, metavar="LOG", help="the log: delimited text with a header line")
+    p.add_argument("--columns", type=Path, required=True, metavar="MAP",
+                   help="YAML column map: columns and units, time base, test sections (docs/calibration-data.md)")
+    p.add_argument("--out", type=Path, required=True, help="the recording to write (.npz, SI)")
+    p.set_defaults(func=cmd_import)
 
     p = sub.add_parser("paper", help="regenerate the paper's evaluation: report.md and figures")
     p.add_argument("--out", type=Path, required=True, help="output directory (replaced atomically)")

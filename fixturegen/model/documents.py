@@ -103,6 +103,8 @@ class Site:
     longitude: sp.Expr | None
     height: sp.Expr  # m
     g_measured: sp.Expr | None  # m/s^2
+    #: False: calibration references leave the earth rate out (the site's azimuth is unknown; docs/calibration.md).
+    earth_rate: bool = True
 
     @property
     def g(self) -> float:
@@ -479,7 +481,8 @@ def _load_station(root: _Node, path: Path, stack: tuple[Path, ...]) -> Station:
     if g is not None and not 9.7 < g < 9.9:
         raise FixtureError(site_node.value_location("g"), f"gravity {float(g)} m/s^2 is not a value on earth",
                            "give local gravity in m/s^2, between 9.7 and 9.9")
-    site = Site(str(site_node.data["name"]), str(site_node.get("description", "")), latitude, longitude, height, g)
+    site = Site(str(site_node.data["name"]), str(site_node.get("description", "")), latitude, longitude, height, g,
+                bool(site_node.get("earth_rate", True)))
     azimuth_node = root.child("azimuth")
     azimuth = _numeric_angle(azimuth_node, "value", "azimuth")
     azimuth_sigma = _numeric_angle(azimuth_node, "sigma", "azimuth sigma")

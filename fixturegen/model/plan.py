@@ -27,7 +27,7 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0}
 FREQUENCY_UNITS = {"Hz": 1.0, "kHz": 1e3}
 RATE_UNITS = {"deg/s": math.pi / 180, "rad/s": 1.0, "deg/min": math.pi / 180 / 60, "deg/h": math.pi / 180 / 3600,
               "rpm": 2 * math.pi / 60}
-TEST_TYPES = ("static", "rate")
+TEST_TYPES = ("static", "rate", "turn")
 TABLE_AXES = ("tilt", "index")
 #: The mounting of tests that name none: the station's own fixture, as measured, INS as designed.
 DEFAULT_MOUNTING = "default"
@@ -38,6 +38,8 @@ _STATIC_KEYS = {"id", "type", "description", "tilt", "index", "duration", "mount
 #: What a test may calibrate (`use:`): the triads, by the names the estimator uses.
 TRIAD_NAMES = ("accelerometer", "gyroscope")
 _RATE_KEYS = _STATIC_KEYS | {"axis", "rate", "turns"}
+#: A turn test: a total angle (whole `turns` or `angle`) about one axis at an unknown rate profile.
+_TURN_KEYS = _STATIC_KEYS | {"axis", "turns", "angle"}
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,13 @@ class TestSpec:
     location: Location | None = field(default=None, compare=False)
     use: tuple[str, ...] = TRIAD_NAMES  # the triads this test calibrates
     group: str | None = None  # noise group: tests that share a noise level and a scatter test
+    #: A turn test's signed total angle (rad); its `rate_rad_s` is the nominal mean rate angle / duration.
+    angle_rad: float | None = None
+
+    @property
+    def moves(self) -> bool:
+        """The table turns during the test (a rate or a turn test)."""
+        return self.type in ("rate", "turn")
 
 
 @dataclass(frozen=True)
@@ -128,14 +137,14 @@ class Plan:
         t = self.sample_times(test) if times is None else np.asarray(times, dtype=float)
         tilt = np.full(t.shape, test.tilt)
         index = np.full(t.shape, test.index)
-        if test.type == "rate":
+        if test.moves:  # a turn test: at its nominal mean rate (the recording's profile is unknown)
             turning = tilt if test.axis == "tilt" else index
             turning += test.rate_rad_s * t
         return tilt, index
 
     def table_rates(self, test: TestSpec) -> tuple[float, float]:
         """(tilt rate, index rate) in rad/s during the test."""
-        if test.type != "rate":
+        if not test.moves:
             return 0.0, 0.0
         return (test.rate_rad_s, 0.0) if test.axis == "tilt" else (0.0, test.rate_rad_s)
 
@@ -195,7 +204,7 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
 def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> TestSpec:
     test_type = item.data["type"]
     test_id = int(item.data["id"])
-    allowed = _STATIC_KEYS if test_type == "static" else _RATE_KEYS
+    allowed = {"static": _STATIC_KEYS, "rate": _RATE_KEYS, "turn": _TURN_KEYS}[test_type]
     for key in item.data:
         if key not in allowed:
             raise FixtureError(item.key_location(key), f"key {key!r} is not valid in a {test_type} test",
@@ -222,6 +231,9 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
                              "duration", "60 s")
         test = TestSpec(test_id, "static", angle("tilt"), angle("index"), duration, mounting=mounting,
                         description=description, location=item.here(), **extras)
+    elif test_type == "turn":
+        test = _turn(item, test_id, angle, mounting, description, extras)
+        duration = test.duration_s
     else:
         for key, hint in (("axis", "'axis: index' or 'axis: tilt'"), ("rate", "e.g. 'rate: 10 deg/s'")):
             if key not in item.data:
@@ -263,6 +275,36 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
                            f"test {test_id} lasts {duration:g} s, less than two samples at {sample_rate:g} Hz",
                            "give a duration of at least two sample intervals")
     return test
+
+
+def _turn(item: Node, test_id: int, angle, mounting, description: str, extras: dict) -> TestSpec:
+    """A turn test: `axis`, `turns` (whole, signed by their direction) or `angle`, and a nominal `duration`."""
+    for key, hint in (("axis", "'axis: index' or 'axis: tilt'"), ("duration", "the nominal duration, e.g. '20 s'")):
+        if key not in item.data:
+            raise FixtureError(item.here(), f"turn test {test_id}: missing key {key!r}", hint)
+    if ("turns" in item.data) == ("angle" in item.data):
+        raise FixtureError(item.key_location("angle") if "angle" in item.data else item.here(),
+                           f"turn test {test_id}: give either 'turns' or 'angle'" + (", not both" if "angle" in item.data
+                                                                                     else ""),
+                           "e.g. 'turns: 1' or 'angle: -360 deg' (signed: positive increases the table angle)")
+    turns = None
+    if "turns" in item.data:
+        turns = item.data["turns"]
+        if isinstance(turns, bool) or not isinstance(turns, int) or turns == 0:
+            raise FixtureError(item.value_location("turns"), f"turns must be a non-zero whole number, got {turns!r}",
+                               "e.g. 'turns: 1' or 'turns: -2'; any other total: 'angle: 450 deg'")
+        total = 2 * math.pi * turns
+    else:
+        total = float(numeric_angle(item, "angle", "angle"))
+        if total == 0:
+            raise FixtureError(item.value_location("angle"), "a turn test needs a non-zero angle",
+                               "e.g. 'angle: 360 deg'; a table at rest is a static test")
+    duration = _positive(item, "duration", quantity(item, "duration", TIME_UNITS, "duration", "20 s"), "duration", "20 s")
+    axis = item.data["axis"]
+    fixed, start = angle("index" if axis == "tilt" else "tilt"), angle(axis, 0.0)
+    tilt, index = (start, fixed) if axis == "tilt" else (fixed, start)
+    return TestSpec(test_id, "turn", tilt, index, duration, axis, total / duration, turns, mounting, description,
+                    item.here(), angle_rad=total, **extras)
 
 
 def _use(item: Node, test_id: int) -> tuple[str, ...]:

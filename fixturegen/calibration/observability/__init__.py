@@ -369,9 +369,10 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
         acc, gyr = np.asarray(segment.acc, float), np.asarray(segment.gyr, float)
         n = time.shape[0]
         rate_hz = (n - 1) / (time[-1] - time[0])
-        tilt_rate = (tilt[-1] - tilt[0]) / (time[-1] - time[0]) if segment.type == "rate" else 0.0
-        index_rate = (index[-1] - index[0]) / (time[-1] - time[0]) if segment.type == "rate" else 0.0
-        if segment.type != "rate":
+        moves = segment.type in ("rate", "turn")
+        tilt_rate = (tilt[-1] - tilt[0]) / (time[-1] - time[0]) if moves else 0.0
+        index_rate = (index[-1] - index[0]) / (time[-1] - time[0]) if moves else 0.0
+        if not moves:
             rows.append((segment.test_id, n, rate_hz, acc.mean(0), gyr.mean(0), np.full(3, tilt.mean()),
                          np.full(3, index.mean()), 0.0, 0.0))
             mountings.append(getattr(segment, "mounting", None) or DEFAULT_MOUNTING)
