@@ -2,7 +2,6 @@
 sample counter and a section list, turns by hand at a varying rate, `fixturegen import` then `calibrate`."""
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +36,7 @@ def generated(tmp_path_factory):
     patch.undo()
 
 
-def write_session(directory: Path, seed: int = 3, hand: float = 0.8) -> Path:
+def write_session(directory: Path, seed: int = 3, hand: float = 0.8, encoders: bool = False) -> Path:
     """log.csv and sections.csv of the example plan: every test 1024 samples, the turns at a rate
     varying by +-`hand` of its mean (one full turn over the test's samples), the hand's specific force
     added during the turns, a 16-bit sample counter that wraps; the earth rate is left out (the station
@@ -65,16 +64,19 @@ def write_session(directory: Path, seed: int = 3, hand: float = 0.8) -> Path:
         gyr = TRUTH.gyroscope.forward(w) + rng.standard_normal((n, 3)) * GYR_NOISE
         if test.type == "turn":
             acc = acc + 0.5 * np.sin(3 * np.pi * t / span)[:, None]  # the hand's acceleration
-        rows.append(np.column_stack([acc, gyr / DEG]))
+        rows.append(np.column_stack([acc, gyr / DEG] + ([tilt / DEG, index / DEG] if encoders else [])))
         sections.append((test.id, start, start + n))
         start += n
     data = np.vstack(rows)
     counter = (40000 + np.arange(len(data))) % 65536
-    lines = ["PacketCounter,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z"]
+    lines = ["PacketCounter,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z" + (",Tilt,Index" if encoders else "")]
     lines += [f"{c}," + ",".join(f"{v:.9g}" for v in row) for c, row in zip(counter, data)]
     (directory / "log.csv").write_text("\n".join(lines) + "\n")
     (directory / "sections.csv").write_text("id,start,end\n" + "".join(f"{i},{a},{b}\n" for i, a, b in sections))
-    shutil.copy(EXAMPLE / "columns.yaml", directory / "columns.yaml")
+    columns = (EXAMPLE / "columns.yaml").read_text()
+    if encoders:
+        columns += "encoders: {columns: [Tilt, Index], unit: deg}\n"
+    (directory / "columns.yaml").write_text(columns)
     return directory / "log.csv"
 
 
@@ -196,3 +198,36 @@ def test_sections_by_ranges_or_a_test_id_column(tmp_path):
     assert a.tests == {3: 10, 4: 10}
     recording = np.load(tmp_path / "b.npz")
     np.testing.assert_allclose(recording["time_s"], np.arange(20) / FS)  # the row number at the rate
+
+
+def test_turns_with_encoders_take_their_angles_from_them(tmp_path):
+    """With encoder columns a turn's references are per sample (not mean_only), from the recorded angles."""
+    from fixturegen.recording import read_recording
+    from fixturegen.segments import segments
+
+    log = write_session(tmp_path, encoders=True)
+    assert main(["import", str(log), "--columns", str(tmp_path / "columns.yaml"), "--out",
+                 str(tmp_path / "recording.npz")]) == 0
+    plan = load_plan(EXAMPLE / "plan.yaml")
+    tests = segments(plan, read_recording(tmp_path / "recording.npz", plan), reference_models(plan))
+    turns = [t for t in tests if t.type == "turn"]
+    assert turns and not any(t.mean_only for t in turns) and all(t.from_encoders for t in turns)
+    # The reference rate follows the hand's varying rate (the derivative of the encoder angle).
+    rate = np.linalg.norm(turns[0].w_ref, axis=1)
+    assert rate.max() > 5 * rate.min()
+    out = tmp_path / "cal"
+    assert main(["calibrate", str(EXAMPLE / "plan.yaml"), str(tmp_path / "recording.npz"), "--out", str(out)]) == 0
+    document = json.loads((out / "calibration.json").read_text())
+    error = (np.array(document["gyroscope"]["K"]) - TRUTH.gyroscope.K) / np.array(document["gyroscope"]["sigma"]["K"])
+    assert np.all(np.abs(error) < 4), np.round(error, 2)
+
+
+def test_an_encoder_turn_of_the_wrong_angle_is_refused(tmp_path, capsys):
+    log = write_session(tmp_path, encoders=True)
+    assert main(["import", str(log), "--columns", str(tmp_path / "columns.yaml"), "--out",
+                 str(tmp_path / "recording.npz")]) == 0
+    plan = tmp_path / "plan.yaml"
+    plan.write_text((EXAMPLE / "plan.yaml").read_text().replace("axis: index, turns: 1", "axis: index, turns: 2")
+                    .replace("station: station.yaml", f"station: {EXAMPLE / 'station.yaml'}"))
+    assert main(["calibrate", str(plan), str(tmp_path / "recording.npz"), "--out", str(tmp_path / "cal")]) == 2
+    assert "the index encoder travelled 360 deg, the plan's turn is 720 deg" in capsys.readouterr().err

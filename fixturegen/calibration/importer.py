@@ -45,43 +45,34 @@ class ImportSummary:
 
 
 class _Log:
-    """The log's numbers by column, read once; columns are looked up by header name or 1-based number."""
+    """The log's numbers by column; columns are looked up by header name or 1-based number.
+
+    The numbers are parsed by numpy's loadtxt (C code) in one pass over the columns the map names
+    (`load`); only when that fails is the log read again cell by cell, to name the line and the column
+    of the first bad value."""
 
     def __init__(self, path: Path, delimiter: str | None, header: bool, skip_lines: int):
-        self.path, self.name = path, display_path(path)
+        self.path, self.name, self.skip_lines, self.has_header = path, display_path(path), skip_lines, header
         try:
-            lines = path.read_text(encoding="utf-8-sig").splitlines()
+            with open(path, encoding="utf-8-sig") as handle:
+                lines = [line for _, line in zip(range(skip_lines + 1), handle)]
         except FileNotFoundError:
             raise FixtureError(Location(path), f"log file not found: {path}", "give the path of the INS log") from None
         except (IsADirectoryError, UnicodeDecodeError) as error:
             raise FixtureError(Location(path), f"cannot read the log: {error}", "give a text (CSV) log") from None
-        body = [(number, line) for number, line in enumerate(lines[skip_lines:], skip_lines + 1) if line.strip()]
-        if not body:
-            raise FixtureError(Location(path), "the log has no lines after skip_lines", "check skip_lines")
-        if delimiter == "guess":
-            delimiter = _guess_delimiter(body[0][1])
-        self.delimiter = delimiter
-        split = (lambda line: line.split()) if delimiter is None else \
-            (lambda line: next(csv.reader([line], delimiter=delimiter)))
-        rows = [(number, [cell.strip() for cell in split(line)]) for number, line in body]
-        if header:
-            (self.header_line, self.header), rows = rows[0], rows[1:]
-        else:
-            self.header_line, self.header = 0, [str(k + 1) for k in range(len(rows[0][1]))]
-        if not rows:
-            raise FixtureError(Location(path), "the log has a header but no data rows", "give a log with samples")
-        width = len(self.header)
-        for number, cells in rows:
-            if len(cells) != width:
-                raise FixtureError(Location(path, number, 1), f"row has {len(cells)} fields, the header {width}",
-                                   "every row needs one value per column" + (
-                                       f" (delimiter {self.delimiter!r})" if self.delimiter else ""))
-        self.line_numbers = np.array([number for number, _ in rows])
-        self._cells = [cells for _, cells in rows]
+        if len(lines) <= skip_lines or not lines[skip_lines].strip():
+            raise FixtureError(Location(path), f"the log has no {'header' if header else 'data'} line after "
+                               f"{skip_lines} skipped line(s)", "check skip_lines (the header must come next)")
+        first = lines[skip_lines].rstrip("\r\n")
+        self.delimiter = _guess_delimiter(first) if delimiter == "guess" else delimiter
+        cells = self._split([first])[0]
+        self.header = [c.strip() for c in cells] if header else [str(k + 1) for k in range(len(cells))]
+        self._values: dict[int, np.ndarray] = {}
 
-    @property
-    def n(self) -> int:
-        return len(self._cells)
+    def _split(self, texts: list[str]) -> list[list[str]]:
+        if self.delimiter is None:
+            return [line.split() for line in texts]
+        return list(csv.reader(texts, delimiter=self.delimiter))
 
     def column_index(self, column, where: Location) -> int:
         if isinstance(column, int) and not isinstance(column, bool):
@@ -94,17 +85,51 @@ class _Log:
                                f"its columns: {', '.join(self.header)}")
         return self.header.index(str(column))
 
+    def load(self, indices: list[int]) -> None:
+        """Parse the columns at `indices` (0-based) of every data row."""
+        indices = sorted(set(indices))
+        try:
+            table = np.loadtxt(self.path, delimiter=self.delimiter, skiprows=self.skip_lines + self.has_header,
+                               usecols=indices, ndmin=2, comments=None, encoding="utf-8-sig")
+        except ValueError:
+            self._locate_bad_value(indices)
+            raise
+        if table.shape[0] == 0:
+            raise FixtureError(Location(self.path), "the log has no data rows", "give a log with samples")
+        self._values = {k: table[:, c] for c, k in enumerate(indices)}
+
+    def _data_lines(self) -> list[tuple[int, str]]:
+        """(line number, text) of every data row (blank lines are not rows)."""
+        lines = self.path.read_text(encoding="utf-8-sig").splitlines()
+        start = self.skip_lines + self.has_header
+        return [(number, line) for number, line in enumerate(lines[start:], start + 1) if line.strip()]
+
+    def _locate_bad_value(self, indices: list[int]) -> None:
+        """Raise the FixtureError of the first row with the wrong number of fields or a bad value."""
+        rows = self._data_lines()
+        width = len(self.header)
+        for (number, _), cells in zip(rows, self._split([line for _, line in rows])):
+            if len(cells) != width:
+                raise FixtureError(Location(self.path, number, 1), f"row has {len(cells)} fields, the header {width}",
+                                   "every row needs one value per column" + (
+                                       f" (delimiter {self.delimiter!r})" if self.delimiter else ""))
+            for k in indices:
+                try:
+                    float(cells[k])
+                except ValueError:
+                    raise FixtureError(Location(self.path, number, 1, self.header[k]),
+                                       f"{cells[k].strip()!r} is not a number",
+                                       "every sample needs a numeric value") from None
+
+    def line_of(self, row: int) -> int:
+        return self._data_lines()[row][0]
+
+    @property
+    def n(self) -> int:
+        return len(next(iter(self._values.values())))
+
     def numbers(self, column, where: Location) -> np.ndarray:
-        """One column as floats; a cell that is not a number is an error naming its line and column."""
-        k = self.column_index(column, where)
-        values = np.empty(self.n)
-        for row, cells in enumerate(self._cells):
-            try:
-                values[row] = float(cells[k])
-            except ValueError:
-                raise FixtureError(Location(self.path, int(self.line_numbers[row]), 1, self.header[k]),
-                                   f"{cells[k]!r} is not a number", "every sample needs a numeric value") from None
-        return values
+        return self._values[self.column_index(column, where)]
 
 
 def _guess_delimiter(line: str) -> str | None:
@@ -149,7 +174,7 @@ def _time(root: Node, log: _Log) -> np.ndarray:
     counter = log.numbers(part.data["column"], part.value_location("column"))
     if np.any(counter != np.round(counter)):
         row = int(np.flatnonzero(counter != np.round(counter))[0])
-        raise FixtureError(Location(log.path, int(log.line_numbers[row]), 1, str(part.data["column"])),
+        raise FixtureError(Location(log.path, log.line_of(row), 1, str(part.data["column"])),
                            f"sample counter {counter[row]!r} is not a whole number", "a counter counts samples")
     steps = np.diff(counter)
     if "wrap" in part.data:
@@ -166,7 +191,7 @@ def _test_ids(root: Node, log: _Log, map_path: Path) -> np.ndarray:
         bad = np.flatnonzero(values != np.round(values))
         if bad.size:
             row = int(bad[0])
-            raise FixtureError(Location(log.path, int(log.line_numbers[row]), 1, str(part.data["column"])),
+            raise FixtureError(Location(log.path, log.line_of(row), 1, str(part.data["column"])),
                                f"test id {values[row]!r} is not a whole number", "test ids are whole numbers")
         ids = values.astype(np.int64)
         for ignored in part.data.get("ignore", []) or []:
@@ -216,6 +241,19 @@ def _section_file(part: Node, map_path: Path) -> list[tuple[Location, int, int, 
     return sections
 
 
+def _named_columns(root: Node) -> list[tuple[object, Location]]:
+    """(column, where the map names it) of every log column the map uses."""
+    named = []
+    for key in ("time", "sample", "tests"):
+        if key in root.data and "column" in root.data[key]:
+            named.append((root.data[key]["column"], root.child(key).value_location("column")))
+    for key in ("accelerometer", "gyroscope", "encoders"):
+        if key in root.data:
+            columns = root.child(key).child("columns")
+            named += [(columns.data[i], columns.value_location(i)) for i in range(len(columns.data))]
+    return named
+
+
 def import_log(log_path: str | Path, map_path: str | Path, out: str | Path) -> ImportSummary:
     """Read `log_path` as `map_path` says and write the recording NPZ `out` (SI; atomically)."""
     from .atomic import atomic_write
@@ -227,6 +265,7 @@ def import_log(log_path: str | Path, map_path: str | Path, out: str | Path) -> I
     root = read_document(map_path, "columns")
     delimiter = DELIMITERS[root.data["delimiter"]] if "delimiter" in root.data else "guess"
     log = _Log(log_path, delimiter, bool(root.get("header", True)), int(root.get("skip_lines", 0)))
+    log.load([log.column_index(column, where) for column, where in _named_columns(root)])
     time = _time(root, log)
     arrays = {}
     for triad in ("accelerometer", "gyroscope"):
