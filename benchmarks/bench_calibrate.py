@@ -49,6 +49,9 @@ from fixturegen.calibration.segments import reference_models, segments  # noqa: 
 from fixturegen.calibration.simulate import load_truth, simulate  # noqa: E402
 
 MODEL = CalibrationModel(accelerometer_K2=True, gyroscope_G=True)
+#: One noise level per sensor axis: the weights of the baselines (generated calibrators, stacked lstsq), so
+#: that every path solves the same problem; the default per-test weighting is timed besides.
+WEIGHTING = "pooled"
 
 
 def median_time(function, repeat: int):
@@ -111,7 +114,7 @@ def main() -> None:
 
         def fixturegen_end_to_end():
             rec = read_recording(npz, plan)
-            return calibrate(segments(plan, rec, reference_models(plan)), MODEL, progress=False)
+            return calibrate(segments(plan, rec, reference_models(plan)), MODEL, progress=False, weighting=WEIGHTING)
 
         def naive_end_to_end():
             rec = read_recording(npz, plan)
@@ -142,7 +145,9 @@ def main() -> None:
         assert np.array_equal(rec_csv.acc, rec.acc) and np.array_equal(rec_csv.tilt, rec.tilt)
         in_memory = segments(plan, rec, reference_models(plan))
         t_naive_memory, _ = median_time(lambda: stacked_lstsq(in_memory, MODEL), args.repeat)
-        t_calibrate_memory, _ = median_time(lambda: calibrate(in_memory, MODEL, progress=False), args.repeat)
+        t_calibrate_memory, _ = median_time(lambda: calibrate(in_memory, MODEL, progress=False, weighting=WEIGHTING),
+                                            args.repeat)
+        t_per_test_memory, _ = median_time(lambda: calibrate(in_memory, MODEL, progress=False), args.repeat)
 
         test_index = _test_index(rec.test_id, plan.test_ids)
         acc, gyr = np.ascontiguousarray(rec.acc), np.ascontiguousarray(rec.gyr)
@@ -171,6 +176,7 @@ def main() -> None:
     print(f"{'  read_recording (CSV, all checks)':44s} {t_csv:8.3f}")
     print(f"{'  in memory: calibrate (accumulate + solve)':44s} {t_calibrate_memory:8.3f}  "
           f"{t_naive_memory / t_calibrate_memory:6.1f}x vs lstsq in memory {t_naive_memory:.3f} s")
+    print(f"{'  ... with per-test weights (the default)':44s} {t_per_test_memory:8.3f}")
     print(f"{'  generated C, accumulate + solve, encoders':44s} {t_c_acc:8.3f}  {t_naive_memory / t_c_acc:6.1f}x"
           f"  = {n / t_c_acc / 1e6:.2f} M samples/s")
     print(f"{'  generated C, commanded angles':44s} {t_c_cmd:8.3f}  {t_naive_memory / t_c_cmd:6.1f}x"
@@ -224,7 +230,7 @@ def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float,
                 spent[name] = spent.get(name, 0.0) + time.perf_counter() - started
         return call
 
-    argv = ["calibrate", str(plan_path), str(npz), "--out", str(out), "--K2", "--G"]
+    argv = ["calibrate", str(plan_path), str(npz), "--out", str(out), "--K2", "--G", "--weights", WEIGHTING]
     totals, parts = [], {name: [] for name in wrapped}
     try:
         for name, (module, attribute) in wrapped.items():
