@@ -24,18 +24,6 @@ TRUTH = ImuModel(AccelerometerModel([0.03, -0.05, 0.08], np.array([[2e-3, 1e-3, 
 ACC_NOISE, GYR_NOISE = 2e-3, 0.01 * DEG  # per sample at 102.4 Hz: m/s^2, rad/s
 
 
-@pytest.fixture(scope="module", autouse=True)
-def generated(tmp_path_factory):
-    """The example station's generated functions, where the references come from (as a user runs
-    `fixturegen generate` for a new station); outside the repository's generated/."""
-    directory = tmp_path_factory.mktemp("handheld") / "generated"
-    assert main(["generate", str(EXAMPLE / "station.yaml"), "--out", str(directory), "--fixtures", str(EXAMPLE)]) == 0
-    patch = pytest.MonkeyPatch()
-    patch.setenv("FIXTUREGEN_GENERATED", str(directory))
-    yield directory
-    patch.undo()
-
-
 def write_session(directory: Path, seed: int = 3, hand: float = 0.8, encoders: bool = False) -> Path:
     """log.csv and sections.csv of the example plan: every test 1024 samples, the turns at a rate
     varying by +-`hand` of its mean (one full turn over the test's samples), the hand's specific force
@@ -131,7 +119,7 @@ def test_without_use_the_hand_motion_moves_the_accelerometer(tmp_path):
     assert np.max(error) > 0.05  # 50 mm/s^2 off: the statics alone are within a few mm/s^2
 
 
-def test_earth_rate_false_removes_exactly_the_earth_rate(tmp_path, generated):
+def test_earth_rate_false_removes_exactly_the_earth_rate(tmp_path):
     from fixturegen.recording import read_recording
     from fixturegen.segments import segments
 
@@ -141,7 +129,6 @@ def test_earth_rate_false_removes_exactly_the_earth_rate(tmp_path, generated):
     for name in ("station.yaml", "plan.yaml"):
         text = station if name == "station.yaml" else (EXAMPLE / name).read_text()
         (tmp_path / name).write_text(text.replace("../../fixtures", str(EXAMPLE.parents[1] / "fixtures")))
-    assert main(["generate", str(tmp_path / "station.yaml"), "--out", str(generated), "--fixtures", str(tmp_path)]) == 0
     with_earth, without = load_plan(tmp_path / "plan.yaml"), load_plan(EXAMPLE / "plan.yaml")
     first = segments(with_earth, read_recording(recording, with_earth), reference_models(with_earth))
     second = segments(without, read_recording(recording, without), reference_models(without))
