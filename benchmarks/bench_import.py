@@ -25,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fixturegen.importer import import_log  # noqa: E402
+from fixturegen.calibration.importer import import_log  # noqa: E402
 
 MAP = """kind: columns
 name: bench

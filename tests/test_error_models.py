@@ -4,9 +4,9 @@ refusal of coefficients a plan cannot determine."""
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
+from fixturegen.calibration.estimator import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
                                   parameter_vector, solve, stacked_lstsq, undetermined)
-from fixturegen.imu_model import AccelerometerModel, GyroModel, ImuModel
+from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
 
 from .synthetic import (INDUSTRIAL_NOISE, PlannedTest, StatisticsSimulator, plan_for, simulate_segments,
                         station_functions, typical_truth)
@@ -169,7 +169,7 @@ def statics_plan_file(tmp_path, model_section=""):
 def test_cli_refuses_an_undetermined_gyro_K_and_the_plan_model_section_fixes_it(tmp_path, capsys):
     from pathlib import Path
 
-    from fixturegen.cli import main
+    from fixturegen.cli.main import main
 
     truth = Path(__file__).resolve().parents[1] / "fixtures" / "truth" / "industrial.yaml"
     plan = statics_plan_file(tmp_path)

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fixturegen.cli import main
+from fixturegen.cli.main import main
 from fixturegen.earth import OMEGA_IE
-from fixturegen.imu_model import AccelerometerModel, GyroModel, ImuModel
-from fixturegen.plan import load_plan
-from fixturegen.segments import reference_models
+from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
+from fixturegen.model.plan import load_plan
+from fixturegen.calibration.segments import reference_models
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "handheld"
 FS = 102.4
@@ -120,8 +120,8 @@ def test_without_use_the_hand_motion_moves_the_accelerometer(tmp_path):
 
 
 def test_earth_rate_false_removes_exactly_the_earth_rate(tmp_path):
-    from fixturegen.recording import read_recording
-    from fixturegen.segments import segments
+    from fixturegen.calibration.recording import read_recording
+    from fixturegen.calibration.segments import segments
 
     recording = imported(tmp_path)
     station = (EXAMPLE / "station.yaml").read_text().replace("  earth_rate: false\n", "").replace(
@@ -166,7 +166,7 @@ def test_a_bad_value_in_the_log_names_its_line_and_column(tmp_path, capsys):
 
 
 def test_sections_by_ranges_or_a_test_id_column(tmp_path):
-    from fixturegen.importer import import_log
+    from fixturegen.calibration.importer import import_log
 
     log = write_session(tmp_path)
     text = log.read_text().splitlines()
@@ -189,8 +189,8 @@ def test_sections_by_ranges_or_a_test_id_column(tmp_path):
 
 def test_turns_with_encoders_take_their_angles_from_them(tmp_path):
     """With encoder columns a turn's references are per sample (not mean_only), from the recorded angles."""
-    from fixturegen.recording import read_recording
-    from fixturegen.segments import segments
+    from fixturegen.calibration.recording import read_recording
+    from fixturegen.calibration.segments import segments
 
     log = write_session(tmp_path, encoders=True)
     assert main(["import", str(log), "--columns", str(tmp_path / "columns.yaml"), "--out",

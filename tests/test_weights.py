@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fixturegen.calibrate import TRIADS, CalibrationModel, accumulate, calibrate, parameter_vector, solve
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, accumulate, calibrate, parameter_vector, solve
 
 from .synthetic import (INDUSTRIAL_NOISE, StatisticsSimulator, plan_for, simulate_segments, station_functions,
                         typical_truth)

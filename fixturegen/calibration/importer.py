@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FixtureError, Location
+from ..errors import FixtureError, Location
+from ..model.plan import FREQUENCY_UNITS
+from ..model.yamlio import Node, display_path, quantity, read_document
 from .imu_model import G0
-from .plan import FREQUENCY_UNITS
-from .yamlio import Node, display_path, quantity, read_document
 
 ACCELERATION_UNITS = {"m/s^2": 1.0, "g": G0, "mg": G0 * 1e-3, "ug": G0 * 1e-6}
 RATE_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180, "deg/h": math.pi / 180 / 3600, "rpm": 2 * math.pi / 60}
@@ -256,7 +256,7 @@ def _named_columns(root: Node) -> list[tuple[object, Location]]:
 
 def import_log(log_path: str | Path, map_path: str | Path, out: str | Path) -> ImportSummary:
     """Read `log_path` as `map_path` says and write the recording NPZ `out` (SI; atomically)."""
-    from .atomic import atomic_write
+    from ..atomic import atomic_write
     from .recording import _save_npz
 
     log_path, map_path, out = Path(log_path), Path(map_path), Path(out)

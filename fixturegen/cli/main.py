@@ -156,7 +156,7 @@ def _report_skipped(skipped: list) -> None:
 
 
 def cmd_import(args) -> int:
-    from .importer import import_log
+    from ..calibration.importer import import_log
 
     print(import_log(args.log, args.columns, args.out).text())
     return EXIT_OK
