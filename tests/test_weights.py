@@ -133,3 +133,13 @@ def test_statistics_carry_use_and_group():
     assert stats.use == ("gyroscope",) and stats.scatter_group == "hand" and stats.name == "test 0"
     with pytest.raises(ValueError, match="no test uses the accelerometer"):
         solve([stats], MODEL)
+
+
+def test_noise_free_data_give_the_truth_with_the_default_weights():
+    """Without noise the per-test levels are rounding errors: equal weights then, and the exact truth."""
+    segments = simulate_segments(station_functions("flat"), plan_for("flat", 2.0, 20.0, 1), TRUTH, None, FS,
+                                 np.random.default_rng(0))
+    result = calibrate(segments, MODEL, force=True)
+    for triad in TRIADS:
+        np.testing.assert_allclose(result.solutions[triad].values, parameter_vector(TRUTH, MODEL, triad),
+                                   rtol=1e-7, atol=1e-12)

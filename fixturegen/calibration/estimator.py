@@ -515,8 +515,15 @@ def _test_densities(statistics: Sequence[TestStatistics], triad: str, model: Cal
     # those that can: their samples vary with the motion, their mean does not.
     borrowed = used & ~own
     densities[borrowed] = np.median(densities[own], axis=0)
-    # A test without noise (synthetic data) would get an infinite weight: floor at a tiny fraction.
-    floor = 1e-9 * np.nanmax(densities, axis=0) + 1e-300
+    # Noise-free data (a simulation without noise): the levels are rounding errors, meaningless as weights;
+    # such an axis is weighted equally per second of data, as with pooled weights.
+    signal = np.sqrt(sum(np.diag(s.triads[triad].S_ee) for s in users) / sum(s.n for s in users))
+    # Below 1e-6 of the signal: no sensor is that quiet relative to its own errors; rounding and model residue.
+    rounding = 1e-6 * signal / np.sqrt(np.median(rates[used])) + 1e-150
+    noise_free = summary <= rounding
+    densities[:, noise_free] = np.maximum(summary, rounding)[noise_free]
+    # A test far quieter than the others is suspect, not a reason for a huge weight: floor at 1/1000 of the pooled level.
+    floor = 1e-3 * np.maximum(summary, rounding)
     densities = np.where(used[:, None], np.maximum(densities, floor), np.nan)
     return densities, summary
 
