@@ -92,7 +92,8 @@ def main() -> None:
     print(f"{args.rows} rows, median of {args.repeat}")
     print(f"fixturegen import_log : {fixturegen[0]:.3f} s wall, {fixturegen[1]:.3f} s CPU")
     print(f"np.loadtxt baseline   : {reference[0]:.3f} s wall, {reference[1]:.3f} s CPU")
-    print(f"ratio (fixturegen / baseline): {fixturegen[0] / reference[0]:.2f}x wall, {fixturegen[1] / reference[1]:.2f}x CPU")
+    print(f"ratio (fixturegen / baseline): {fixturegen[0] / reference[0]:.2f}x wall, "
+          f"{fixturegen[1] / reference[1]:.2f}x CPU")
 
 
 if __name__ == "__main__":

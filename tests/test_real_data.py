@@ -180,7 +180,8 @@ def test_sections_by_ranges_or_a_test_id_column(tmp_path):
     summary = import_log(log, by_column, tmp_path / "a.npz")
     assert summary.tests == {1: 1024, 2: 1024} and summary.rows_read == 9216
     by_ranges = tmp_path / "by_ranges.yaml"
-    by_ranges.write_text(base + "tests:\n  ranges:\n    - {id: 4, start: 10, end: 20}\n    - {id: 3, start: 0, end: 10}\n")
+    by_ranges.write_text(base + "tests:\n  ranges:\n    - {id: 4, start: 10, end: 20}\n"
+                         "    - {id: 3, start: 0, end: 10}\n")
     a = import_log(log, by_ranges, tmp_path / "b.npz")
     assert a.tests == {3: 10, 4: 10}
     recording = np.load(tmp_path / "b.npz")

@@ -21,8 +21,9 @@ def segments_with_noisy_rate_tests(factor=30.0, seed=2):
     for segment in segments:
         if segment.type == "rate":
             shape = segment.acc.shape
-            segment.acc = segment.acc + rng.standard_normal(shape) * INDUSTRIAL_NOISE.accelerometer * np.sqrt(FS) * factor
-            segment.gyr = segment.gyr + rng.standard_normal(shape) * INDUSTRIAL_NOISE.gyroscope * np.sqrt(FS) * factor
+            scale = np.sqrt(FS) * factor
+            segment.acc = segment.acc + rng.standard_normal(shape) * INDUSTRIAL_NOISE.accelerometer * scale
+            segment.gyr = segment.gyr + rng.standard_normal(shape) * INDUSTRIAL_NOISE.gyroscope * scale
     return segments
 
 

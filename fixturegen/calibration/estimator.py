@@ -522,7 +522,7 @@ def _test_densities(statistics: Sequence[TestStatistics], triad: str, model: Cal
     rounding = 1e-6 * signal / np.sqrt(np.median(rates[used])) + 1e-150
     noise_free = summary <= rounding
     densities[:, noise_free] = np.maximum(summary, rounding)[noise_free]
-    # A test far quieter than the others is suspect, not a reason for a huge weight: floor at 1/1000 of the pooled level.
+    # A test far quieter than the others is suspect, not a reason for a huge weight: floor at 1/1000 of the pool.
     floor = 1e-3 * np.maximum(summary, rounding)
     densities = np.where(used[:, None], np.maximum(densities, floor), np.nan)
     return densities, summary

@@ -148,11 +148,12 @@ def _triad(node: Node, key: str, log: _Log) -> np.ndarray:
         if "scale" not in part.data:
             raise FixtureError(part.value_location("unit"), f"{key}: unit counts needs a scale",
                                f"e.g. 'scale: {'0.061 mg' if key == 'accelerometer' else '0.00875 deg/s'}'")
-        factor = quantity(part, "scale", units, f"{key} scale", "0.061 mg" if key == "accelerometer" else "0.00875 deg/s")
+        example = "0.061 mg" if key == "accelerometer" else "0.00875 deg/s"
+        factor = quantity(part, "scale", units, f"{key} scale", example)
     elif unit in units:
         if "scale" in part.data:
             raise FixtureError(part.key_location("scale"), f"{key}: a scale belongs to unit counts only",
-                               f"remove it, or say 'unit: counts'")
+                               "remove it, or say 'unit: counts'")
         factor = units[unit]
     else:
         raise FixtureError(part.value_location("unit"), f"unknown {key} unit {unit!r}",

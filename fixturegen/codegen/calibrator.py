@@ -82,10 +82,12 @@ def unsupported(plan: Plan) -> str | None:
     # What the estimator (calibrate.py) has and the generated calibrators do not (yet):
     turns = [str(t.id) for t in plan.tests if t.type == "turn"]
     if turns:
-        return f"plan {plan.name!r} has turn tests ({', '.join(turns)}): generated calibrators cover static and rate tests"
+        return (f"plan {plan.name!r} has turn tests ({', '.join(turns)}): generated calibrators cover static and "
+                "rate tests")
     partial = [str(t.id) for t in plan.tests if tuple(t.use) != ("accelerometer", "gyroscope")]
     if partial:
-        return f"plan {plan.name!r} has tests for one triad only (use: {', '.join(partial)}): not in generated calibrators"
+        return (f"plan {plan.name!r} has tests for one triad only (use: {', '.join(partial)}): not in generated "
+                "calibrators")
     if not plan.station.site.earth_rate:
         return f"plan {plan.name!r}: its station leaves out the earth rate, which generated calibrators always model"
     return None

@@ -283,9 +283,9 @@ def _turn(item: Node, test_id: int, angle, mounting, description: str, extras: d
         if key not in item.data:
             raise FixtureError(item.here(), f"turn test {test_id}: missing key {key!r}", hint)
     if ("turns" in item.data) == ("angle" in item.data):
-        raise FixtureError(item.key_location("angle") if "angle" in item.data else item.here(),
-                           f"turn test {test_id}: give either 'turns' or 'angle'" + (", not both" if "angle" in item.data
-                                                                                     else ""),
+        both = "angle" in item.data
+        raise FixtureError(item.key_location("angle") if both else item.here(),
+                           f"turn test {test_id}: give either 'turns' or 'angle'" + (", not both" if both else ""),
                            "e.g. 'turns: 1' or 'angle: -360 deg' (signed: positive increases the table angle)")
     turns = None
     if "turns" in item.data:
@@ -299,7 +299,8 @@ def _turn(item: Node, test_id: int, angle, mounting, description: str, extras: d
         if total == 0:
             raise FixtureError(item.value_location("angle"), "a turn test needs a non-zero angle",
                                "e.g. 'angle: 360 deg'; a table at rest is a static test")
-    duration = _positive(item, "duration", quantity(item, "duration", TIME_UNITS, "duration", "20 s"), "duration", "20 s")
+    duration = _positive(item, "duration", quantity(item, "duration", TIME_UNITS, "duration", "20 s"), "duration",
+                         "20 s")
     axis = item.data["axis"]
     fixed, start = angle("index" if axis == "tilt" else "tilt"), angle(axis, 0.0)
     tilt, index = (start, fixed) if axis == "tilt" else (fixed, start)

@@ -870,8 +870,10 @@ class _JointProblem:
         use = bins.use[self.order].T.astype(float)  # (2, B): a bin whose test does not use a triad has no residual
         acc_mean = ca.MX.sym("acc", 3, self.n_bins)
         gyr_mean = ca.MX.sym("gyr", 3, self.n_bins)
-        residual_acc = (acc_mean - ca.horzcat(*means_acc)) * ca.DM(root_duration * use[0] / noise.accelerometer[:, None])
-        residual_gyr = (gyr_mean - ca.horzcat(*means_gyr)) * ca.DM(root_duration * use[1] / noise.gyroscope[:, None])
+        whiten_acc = ca.DM(root_duration * use[0] / noise.accelerometer[:, None])
+        whiten_gyr = ca.DM(root_duration * use[1] / noise.gyroscope[:, None])
+        residual_acc = (acc_mean - ca.horzcat(*means_acc)) * whiten_acc
+        residual_gyr = (gyr_mean - ca.horzcat(*means_gyr)) * whiten_gyr
         pieces = [ca.vec(residual_acc), ca.vec(residual_gyr)]
         rows = np.flatnonzero(prior_mask)
         if rows.size:
