@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from fixturegen.cli.main import main
-from fixturegen.earth import OMEGA_IE
 from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
 from fixturegen.model.plan import load_plan
 from fixturegen.calibration.segments import reference_models
@@ -119,21 +118,26 @@ def test_without_use_the_hand_motion_moves_the_accelerometer(tmp_path):
     assert np.max(error) > 0.05  # 50 mm/s^2 off: the statics alone are within a few mm/s^2
 
 
-def test_earth_rate_false_removes_exactly_the_earth_rate(tmp_path):
+@pytest.mark.parametrize("azimuth_sigma, dropped", [("1 deg", False), ("180 deg", True)])
+def test_earth_rate_false_removes_exactly_the_earth_rate(tmp_path, azimuth_sigma, dropped):
+    """`earth_rate: false` takes out exactly the earth rate (|difference| = the published 7.292115e-5 rad/s);
+    without the flag an azimuth sigma of 30 deg or more (unknown direction) drops it too."""
     from fixturegen.calibration.recording import read_recording
     from fixturegen.calibration.segments import segments
 
     recording = imported(tmp_path)
     station = (EXAMPLE / "station.yaml").read_text().replace("  earth_rate: false\n", "").replace(
-        "name: handheld", "name: handheld_earth")
+        "name: handheld", "name: handheld_earth").replace("sigma: 180 deg", f"sigma: {azimuth_sigma}")
     for name in ("station.yaml", "plan.yaml"):
         text = station if name == "station.yaml" else (EXAMPLE / name).read_text()
         (tmp_path / name).write_text(text.replace("../../fixtures", str(EXAMPLE.parents[1] / "fixtures")))
     with_earth, without = load_plan(tmp_path / "plan.yaml"), load_plan(EXAMPLE / "plan.yaml")
+    assert with_earth.station.models_earth_rate is not dropped and not without.station.models_earth_rate
     first = segments(with_earth, read_recording(recording, with_earth), reference_models(with_earth))
     second = segments(without, read_recording(recording, without), reference_models(without))
     for a, b in zip(first, second):
-        np.testing.assert_allclose(np.linalg.norm(a.w_ref - b.w_ref, axis=1), OMEGA_IE, rtol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(a.w_ref - b.w_ref, axis=1), 0.0 if dropped else 7.292115e-5,
+                                   rtol=1e-12, atol=1e-18)
         np.testing.assert_array_equal(a.f_ref, b.f_ref)
 
 

@@ -9,6 +9,7 @@ comparison, the identifiability of the fixture's deviations and, optionally, the
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -113,9 +114,13 @@ def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = 
     out.mkdir(parents=True, exist_ok=True)
     origin = provenance(run.plan.station.name, run.plan.name, device_id)
     write_calibration_json(out / "calibration.json", run.result, run.hashes, run.compensation, run.joint, origin)
-    notes = () if run.plan.station.site.earth_rate else (
-        "the station's site says `earth_rate: false`: the references leave out the earth rate (15.04 deg/h; "
-        "its component along each gyro axis goes into that gyro's bias, and a gyro K cannot use it).",)
+    station = run.plan.station
+    why = ("the station's site says `earth_rate: false`" if not station.site.earth_rate else
+           f"the station's azimuth sigma ({math.degrees(float(station.azimuth_sigma)):.3g} deg) leaves its direction "
+           "unknown")
+    notes = () if station.models_earth_rate else (
+        f"{why}: the references leave out the earth rate (15.04 deg/h; its component along each gyro axis goes "
+        "into that gyro's bias, and a gyro K cannot use it).",)
     report = write_report(out, run.result, run.hashes, run.compensation, comparison=run.comparison,
                           identifiability=run.identifiability, joint=run.joint,
                           title=f"Calibration: {run.plan.station.name}", notes=notes)

@@ -178,7 +178,7 @@ def segments(plan: Plan, recording: Recording,
                               recording.gyr[rows], f_ref, w_ref, test.mounting or DEFAULT_MOUNTING,
                               test.rate_rad_s or 0.0, tilt, index, recording.has_encoders, trimmed,
                               len(time) * dt, test.use, test.group, test.description, mean_only))
-        if not plan.station.site.earth_rate:  # the site says: do not model the earth rate (azimuth unknown)
+        if not plan.station.models_earth_rate:  # earth_rate: false, or the azimuth unknown
             result[-1].w_ref = result[-1].w_ref - model.static(tilt, index)[1]
     return result
 

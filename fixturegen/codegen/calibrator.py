@@ -88,7 +88,7 @@ def unsupported(plan: Plan) -> str | None:
     if partial:
         return (f"plan {plan.name!r} has tests for one triad only (use: {', '.join(partial)}): not in generated "
                 "calibrators")
-    if not plan.station.site.earth_rate:
+    if not plan.station.models_earth_rate:
         return f"plan {plan.name!r}: its station leaves out the earth rate, which generated calibrators always model"
     return None
 

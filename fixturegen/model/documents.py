@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -134,6 +135,16 @@ class Station:
     def source_hash(self) -> str:
         return source_hash(self.sources)
 
+    @property
+    def models_earth_rate(self) -> bool:
+        """Whether calibration references include the earth rate: not when the site says `earth_rate: false`,
+        nor when the azimuth is unknown (sigma of EARTH_RATE_AZIMUTH_SIGMA or more: the earth rate's horizontal
+        part could point anywhere)."""
+        return self.site.earth_rate and float(self.azimuth_sigma) < EARTH_RATE_AZIMUTH_SIGMA
+
+
+#: An azimuth this uncertain (rad, 30 deg) leaves the earth rate's horizontal direction unknown.
+EARTH_RATE_AZIMUTH_SIGMA = math.pi / 6
 
 Document = Union[Turntable, Fixture, Station]
 
