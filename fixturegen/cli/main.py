@@ -282,7 +282,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-deviation-priors", action="store_true",
                    help="with --estimate-deviations: deviations from the data alone, without the station file's "
                         "measurements as priors (the azimuth keeps its prior); needs them observable")
-    k_forms = ["none", "scale", "lower", "symmetric", "full"]  # calibrate.K_FORMS (not imported: start-up time)
+    k_forms = ["none", "scale", "lower", "symmetric", "full"]  # estimator.K_FORMS (not imported: start-up time)
     p.add_argument("--accelerometer-K", choices=k_forms,
                    help="none (bias only), scale (scale factors), lower (6-term lower-triangular: body frame tied "
                         "to the triad), symmetric (K = K^T), full (9 terms; the default unless the plan's model: says)")
