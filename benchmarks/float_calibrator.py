@@ -80,7 +80,7 @@ def main() -> int:
             test_index = np.array([plan.test_ids.index(t) for t in rec.test_id])
             options = driver.INCREMENTS if rec.from_increments else 0
             for label, model in MODELS.items():
-                want = calibrate(tests, model)
+                want = calibrate(tests, model, weighting="pooled")  # the generated calibrators' weights
                 status, theta, _, density = driver.run(library, test_index, rec.acc, rec.gyr, rec.tilt, rec.index,
                                                        options, rec.dt, driver.model_bits(model), precision="float")
                 assert status == 0, status

@@ -117,7 +117,7 @@ def test_float_c_calibrator_agrees_with_the_estimator_within_a_twentieth_sigma(s
     options = driver.INCREMENTS if rec.from_increments else 0
     angles = (rec.tilt, rec.index) if rec.tilt is not None else (None, None)
     for model in MODELS:
-        want = calibrate(tests, model)
+        want = calibrate(tests, model, weighting="pooled")  # the generated calibrators' weights
         status, theta, _, density = driver.run(small["library"], test_index, rec.acc, rec.gyr, *angles, options, rec.dt,
                                                driver.model_bits(model), precision="float")
         assert status == 0
