@@ -9,6 +9,7 @@ comparison, the identifiability of the fixture's deviations and, optionally, the
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,14 +53,14 @@ def recording_hash(recording: Recording) -> str:
 
 def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | None = None, compensation: bool = True,
                    estimate_deviations: bool = False, deviation_priors: bool = True,
-                   progress: bool | None = None, force: bool = False) -> CalibrationRun:
+                   progress: bool | None = None, force: bool = False, weighting: str = "tests") -> CalibrationRun:
     """Calibrate `recording` against `plan`'s references, with the fixture's measured deviations
     (`compensation=True`) or with none; the other variant is run too, for the Table 1 comparison.
 
     `estimate_deviations`: also estimate the deviations and the table azimuth (Gauss-Newton, CasADi),
     with the station file's measurements as priors, or from the data alone (`deviation_priors=False`;
     the azimuth keeps its prior), which needs them observable. A coefficient the plan does not determine is
-    refused (FixtureError naming it, exit 2 in the CLI) unless `force`."""
+    refused (FixtureError naming it, exit 2 in the CLI) unless `force`. `weighting`: estimator.WEIGHTINGS."""
     from .observability import PlanFunctions, analyse, bins_from_segments
     from .segments import reference_models, segments
 
@@ -69,7 +70,7 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
         reference = reference_models(plan, "measured" if compensated else "zero")
         tests = segments(plan, recording, reference)
         try:
-            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force))
+            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force, weighting=weighting))
         except CalibrationError as error:
             rank = "not observable" in str(error) or "no test excites" in str(error)  # forcing cannot help
             raise FixtureError(Location(str(plan.path), field="model"), str(error),
@@ -118,13 +119,20 @@ def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = 
 
     out = Path(out)
     origin = provenance(run.plan.station.name, run.plan.name, device_id)
+    station = run.plan.station
+    why = ("the station's site says `earth_rate: false`" if not station.site.earth_rate else
+           f"the station's azimuth sigma ({math.degrees(float(station.azimuth_sigma)):.3g} deg) leaves its direction "
+           "unknown")
+    notes = () if station.models_earth_rate else (
+        f"{why}: the references leave out the earth rate (15.04 deg/h; its component along each gyro axis goes "
+        "into that gyro's bias, and a gyro K cannot use it).",)
 
     def fill(folder: Path) -> None:
         write_calibration_json(folder / "calibration.json", run.result, run.hashes, run.compensation, run.joint,
                                origin)
         write_report(folder, run.result, run.hashes, run.compensation, comparison=run.comparison,
                      identifiability=run.identifiability, joint=run.joint,
-                     title=f"Calibration: {run.plan.station.name}")
+                     title=f"Calibration: {run.plan.station.name}", notes=notes)
 
     replace_folder(out, fill, only=OUTPUT_FILES)
     return out / "calibration.json", out / "report.md"

@@ -127,7 +127,8 @@ def cmd_calibrate(args) -> int:
         "gyroscope_G": "full" if args.G else args.G_form})
     run = calibrate_plan(plan, recording, model, compensation=not args.no_compensation,
                          estimate_deviations=args.estimate_deviations,
-                         deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force)
+                         deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force,
+                         weighting=args.weights)
     calibration, report = write_outputs(run, args.out, args.device_id)
     print(summary_text(run.result))
     print(f"wrote {calibration} and {report}")
@@ -158,6 +159,13 @@ def _station_paths(args) -> tuple[list[Path], Path, Path | None]:
 def _report_skipped(skipped: list) -> None:
     for error in skipped:
         print(f"fixturegen: plan not loaded, its calibrator is left out: {error.format()}", file=sys.stderr)
+
+
+def cmd_import(args) -> int:
+    from ..calibration.importer import import_log
+
+    print(import_log(args.log, args.columns, args.out).text())
+    return EXIT_OK
 
 
 def cmd_generate(args) -> int:
@@ -281,7 +289,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-deviation-priors", action="store_true",
                    help="with --estimate-deviations: deviations from the data alone, without the station file's "
                         "measurements as priors (the azimuth keeps its prior); needs them observable")
-    k_forms = ["none", "scale", "lower", "symmetric", "full"]  # calibrate.K_FORMS (not imported: start-up time)
+    k_forms = ["none", "scale", "lower", "symmetric", "full"]  # estimator.K_FORMS (not imported: start-up time)
     p.add_argument("--accelerometer-K", choices=k_forms,
                    help="none (bias only), scale (scale factors), lower (6-term lower-triangular: body frame tied "
                         "to the triad), symmetric (K = K^T), full (9 terms; the default unless the plan's model: says)")
@@ -289,6 +297,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--K2", action="store_true", help="estimate the accelerometer quadratic term")
     p.add_argument("--G", action="store_true", help="estimate the full gyro g-sensitivity (= --G-form full)")
     p.add_argument("--G-form", choices=["none", "diagonal", "full"], help="gyro g-sensitivity terms to estimate")
+    p.add_argument("--weights", choices=["tests", "pooled"], default="tests",
+                   help="tests: each test weighted by its own noise level (default); pooled: one level per sensor axis")
     p.add_argument("--force", action="store_true",
                    help="calibrate even when the plan does not determine a coefficient (sigma above its expected size)")
     p.add_argument("--allow-missing-tests", action="store_true",
@@ -303,6 +313,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("recording", type=Path, metavar="RECORDING", help=".csv or .npz")
     p.add_argument("--out", type=Path, required=True, help="output recording, .csv or .npz (same columns)")
     p.set_defaults(func=cmd_apply)
+
+    p = sub.add_parser("import", help="convert a foreign INS log (CSV) into a recording NPZ by a column map")
+    p.add_argument("log", type=Path, metavar="LOG", help="the log: delimited text with a header line")
+    p.add_argument("--columns", type=Path, required=True, metavar="MAP",
+                   help="YAML column map: columns and units, time base, test sections (docs/calibration-data.md)")
+    p.add_argument("--out", type=Path, required=True, help="the recording to write (.npz, SI)")
+    p.set_defaults(func=cmd_import)
 
     p = sub.add_parser("paper", help="regenerate the paper's evaluation: report.md and figures")
     p.add_argument("--out", type=Path, required=True, help="output directory (replaced atomically)")

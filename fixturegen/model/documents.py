@@ -13,6 +13,7 @@ import dataclasses
 import difflib
 import hashlib
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -123,6 +124,8 @@ class Site:
     longitude: sp.Expr | None
     height: sp.Expr  # m
     g_measured: sp.Expr | None  # m/s^2
+    #: False: calibration references leave the earth rate out (the site's azimuth is unknown; docs/calibration.md).
+    earth_rate: bool = True
 
     @property
     def g(self) -> float:
@@ -160,6 +163,16 @@ class Station(_Measured):
     def source_hash(self) -> str:
         return source_hash(self.sources)
 
+    @property
+    def models_earth_rate(self) -> bool:
+        """Whether calibration references include the earth rate: not when the site says `earth_rate: false`,
+        nor when the azimuth is unknown (sigma of EARTH_RATE_AZIMUTH_SIGMA or more: the earth rate's horizontal
+        part could point anywhere)."""
+        return self.site.earth_rate and float(self.azimuth_sigma) < EARTH_RATE_AZIMUTH_SIGMA
+
+
+#: An azimuth this uncertain (rad, 30 deg) leaves the earth rate's horizontal direction unknown.
+EARTH_RATE_AZIMUTH_SIGMA = math.pi / 6
 
 Document = Union[Turntable, Fixture, Station]
 
@@ -566,7 +579,8 @@ def _load_station(root: _Node, path: Path, stack: tuple[Path, ...]) -> Station:
     if g is not None and not 9.7 < g < 9.9:
         raise FixtureError(site_node.value_location("g"), f"gravity {float(g)} m/s^2 is not a value on earth",
                            "give local gravity in m/s^2, between 9.7 and 9.9")
-    site = Site(str(site_node.data["name"]), str(site_node.get("description", "")), latitude, longitude, height, g)
+    site = Site(str(site_node.data["name"]), str(site_node.get("description", "")), latitude, longitude, height, g,
+                bool(site_node.get("earth_rate", True)))
     azimuth_node = root.child("azimuth")
     azimuth = _numeric_angle(azimuth_node, "value", "azimuth")
     azimuth_sigma = _numeric_angle(azimuth_node, "sigma", "azimuth sigma")
