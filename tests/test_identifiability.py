@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, parameter_vector
-from fixturegen.calibration.observability import analyse, bins_from_segments, estimate_jointly, rotation_vector, skew
+from fixturegen.attitude import skew
+from fixturegen.calibration.observability import analyse, bins_from_segments, estimate_jointly, rotation_vector
 from fixturegen.units import ARCSEC
 
 from .synthetic import INDUSTRIAL_NOISE, plan_for, simulate_segments, station_functions, typical_truth

@@ -15,7 +15,7 @@ import pytest
 from conftest import ROOT
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, NoiseDensities, parameter_vector
 from fixturegen.cli.main import main
-from fixturegen.calibration.observability import (PlanFunctions, _JointProblem, _prior_mask, analyse, bins_from_plan,
+from fixturegen.calibration.observability import (PlanFunctions, JointProblem, prior_mask, analyse, bins_from_plan,
                                         estimate_jointly_from_bins, rotation_vector, skew)
 from fixturegen.model.plan import load_plan
 from fixturegen.calibration.simulate import gauss_markov, load_truth
@@ -194,7 +194,7 @@ def test_joint_estimation_is_unbiased_with_the_predicted_spread(functions):
     acc0, gyr0 = clean_bin_means(functions, bins, truth, true_parameters)
     scale = 1 / np.sqrt(bins.duration)[:, None]
     errors, sigmas = [], []
-    problem = _JointProblem(bins, functions, FULL, INDUSTRIAL_NOISE, _prior_mask(functions, ["A"]))
+    problem = JointProblem(bins, functions, FULL, INDUSTRIAL_NOISE, prior_mask(functions, ["A"]))
     for seed in range(30):
         rng = np.random.default_rng(seed)
         bins.acc_mean = acc0 + rng.standard_normal(acc0.shape) * INDUSTRIAL_NOISE.accelerometer * scale
@@ -248,7 +248,7 @@ def test_joint_sigmas_include_the_scatter_of_bias_instability(functions):
     true_parameters = functions.parameters(truth.deviations)
     acc0, gyr0 = clean_bin_means(functions, bins, truth.imu, true_parameters)
     scale = 1 / np.sqrt(bins.duration)[:, None]
-    problem = _JointProblem(bins, functions, FULL, noise, _prior_mask(functions, ["A"]))
+    problem = JointProblem(bins, functions, FULL, noise, prior_mask(functions, ["A"]))
     seeds = range(12)
     for unstable in (True, False):
         scaled, white, scales = [], [], []

@@ -1,0 +1,149 @@
+"""Bins: the test data reduced to means over short stretches of table angle (from recorded segments,
+or from a plan before any data exist), which is all the observability analysis and the joint estimate read."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Sequence
+
+import numpy as np
+
+from ..estimator import (TRIADS, SegmentLike)
+from ...model.plan import DEFAULT_MOUNTING
+from ...quadrature import GL_NODES, GL_WEIGHTS
+
+# --- reference functions ---------------------------------------------------------------------------
+
+
+@dataclass
+class Bins:
+    """Consecutive samples grouped so that the mean of the model over a bin is computable from a few
+    table states: static tests are one bin; rate tests are cut into slices of `bin_angle` of table
+    motion, each averaged by 3-point Gauss-Legendre over its angle span (table angles are linear in time
+    at a constant rate)."""
+
+    test_id: np.ndarray  # (B,)
+    count: np.ndarray  # (B,) samples per bin
+    rate_hz: np.ndarray  # (B,) sample rate of the bin's test
+    acc_mean: np.ndarray  # (B, 3) measured means (NaN when built from a plan only)
+    gyr_mean: np.ndarray  # (B, 3)
+    node_tilt: np.ndarray  # (B, m)
+    node_index: np.ndarray  # (B, m)
+    node_tilt_rate: np.ndarray  # (B, m)
+    node_index_rate: np.ndarray  # (B, m)
+    node_weight: np.ndarray  # (B, m), rows sum to 1
+    mounting: np.ndarray | None = None  # (B,) mounting name of each bin's test; None: all 'default'
+    #: (B, 2) whether the bin's test calibrates each triad (TRIADS order; plan `use:`); None: all do.
+    use: np.ndarray | None = None
+    type: np.ndarray | None = None  # (B,) the test type of each bin; None: unknown
+
+    def __post_init__(self):
+        if self.mounting is None:
+            self.mounting = np.full(self.test_id.shape, DEFAULT_MOUNTING, dtype=object)
+        self.mounting = np.asarray(self.mounting, dtype=object)
+        if self.use is None:
+            self.use = np.ones((self.test_id.shape[0], len(TRIADS)), bool)
+        if self.type is None:
+            self.type = np.full(self.test_id.shape, "", dtype=object)
+
+    def triad_counts(self) -> str:
+        """What each triad has: 'accelerometer 16 tests (16 static); gyroscope 22 tests (16 static, 6 rate)'."""
+        parts = []
+        for t, triad in enumerate(TRIADS):
+            tests = dict.fromkeys(zip(self.mounting[self.use[:, t]], self.test_id[self.use[:, t]],
+                                      self.type[self.use[:, t]]))
+            kinds = [k for *_, k in tests]
+            detail = ", ".join(f"{kinds.count(k)} {k}" for k in dict.fromkeys(kinds) if k)
+            parts.append(f"{triad} {len(tests)} tests" + (f" ({detail})" if detail else ""))
+        return "; ".join(parts)
+
+    @property
+    def duration(self) -> np.ndarray:
+        return self.count / self.rate_hz
+
+    def take(self, rows) -> "Bins":
+        """The bins at `rows` (an index array or mask), in that order."""
+        return Bins(*(getattr(self, f.name)[rows] for f in fields(self)))
+
+
+def _segment_angles(segment: SegmentLike) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        return np.asarray(segment.tilt, float), np.asarray(segment.index, float)
+    except AttributeError:
+        raise ValueError(f"test {segment.test_id}: joint estimation and identifiability need the table angles "
+                         "per sample (segment attributes `tilt` and `index`, rad)") from None
+
+
+def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.radians(10.0)) -> Bins:
+    rows, mountings, uses, types = [], [], [], []
+    for segment in segments:
+        tilt, index = _segment_angles(segment)
+        start_count = len(rows)
+        use = [triad in (getattr(segment, "use", None) or TRIADS) for triad in TRIADS]
+        time = np.asarray(segment.time, float)
+        acc, gyr = np.asarray(segment.acc, float), np.asarray(segment.gyr, float)
+        n = time.shape[0]
+        rate_hz = (n - 1) / (time[-1] - time[0])
+        moves = segment.type in ("rate", "turn")
+        tilt_rate = (tilt[-1] - tilt[0]) / (time[-1] - time[0]) if moves else 0.0
+        index_rate = (index[-1] - index[0]) / (time[-1] - time[0]) if moves else 0.0
+        if not moves:
+            rows.append((segment.test_id, n, rate_hz, acc.mean(0), gyr.mean(0), np.full(3, tilt.mean()),
+                         np.full(3, index.mean()), 0.0, 0.0))
+            mountings.append(getattr(segment, "mounting", None) or DEFAULT_MOUNTING)
+            uses.append(use)
+            types.append(segment.type)
+            continue
+        step = max(abs(tilt_rate), abs(index_rate)) / rate_hz  # table angle per sample
+        per_bin = max(1, int(round(bin_angle / step)))
+        for start in range(0, n, per_bin):
+            part = slice(start, min(n, start + per_bin))
+            # Samples stand for the angle span [first - step/2, last + step/2] (midpoint rule).
+            t0, t1 = tilt[part][0], tilt[part][-1]
+            i0, i1 = index[part][0], index[part][-1]
+            count = part.stop - part.start
+            half_t = (t1 - t0) / max(count - 1, 1) / 2 if count > 1 else tilt_rate / rate_hz / 2
+            half_i = (i1 - i0) / max(count - 1, 1) / 2 if count > 1 else index_rate / rate_hz / 2
+            node_t = (t0 - half_t) + (t1 - t0 + 2 * half_t) * GL_NODES
+            node_i = (i0 - half_i) + (i1 - i0 + 2 * half_i) * GL_NODES
+            rows.append((segment.test_id, count, rate_hz, acc[part].mean(0), gyr[part].mean(0), node_t, node_i,
+                         tilt_rate, index_rate))
+        mountings += [getattr(segment, "mounting", None) or DEFAULT_MOUNTING] * (len(rows) - start_count)
+        uses += [use] * (len(rows) - start_count)
+        types += [segment.type] * (len(rows) - start_count)
+    return Bins(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], float),
+                np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
+                np.array([r[5] for r in rows]), np.array([r[6] for r in rows]),
+                np.array([np.full(3, r[7]) for r in rows]), np.array([np.full(3, r[8]) for r in rows]),
+                np.tile(GL_WEIGHTS, (len(rows), 1)), np.array(mountings, dtype=object),
+                np.array(uses, bool).reshape(-1, len(TRIADS)), np.array(types, dtype=object))
+
+
+@dataclass
+class _PlannedSegment:
+    test_id: int
+    type: str
+    axis: str | None
+    time: np.ndarray
+    acc: np.ndarray
+    gyr: np.ndarray
+    tilt: np.ndarray
+    index: np.ndarray
+    mounting: str
+    use: tuple[str, ...] = TRIADS
+
+
+def bins_from_plan(plan, bin_angle: float = np.radians(10.0)) -> Bins:
+    """The bins of a plan's tests at their commanded angles and sample times, without data (measured
+    means NaN): what `analyse` needs to judge a plan before it is run."""
+    segments = []
+    for test in plan.tests:
+        time = plan.sample_times(test)
+        tilt, index = plan.table_angles(test, time)
+        empty = np.full((time.shape[0], 3), np.nan)
+        segments.append(_PlannedSegment(test.id, test.type, test.axis, time, empty, empty, tilt, index,
+                                        test.mounting or DEFAULT_MOUNTING, test.use))
+    return bins_from_segments(segments, bin_angle)
+
+
+# --- the linearised analysis ---------------------------------------------------------------------
