@@ -86,29 +86,54 @@ class CodeModel:
         return sum(1 for functions in names.values() if len(functions) == 2)
 
 
+@dataclass
+class Hoisted:
+    """The expressions with every sin/cos replaced by a symbol (stage 1 of `lower`)."""
+
+    expressions: list[sp.Expr]
+    angles: list[sp.Expr]  # distinct angles whose sin/cos are computed, sorted
+    names: dict  # angle -> its local name (a symbol's own name, q0, q1, ... for compound angles)
+    compound: list[tuple[str, sp.Expr]]  # (q0, alpha3 + pi/4), ...
+    trig_symbols: dict  # symbol s_x / c_x -> Trig
+    derived: list[tuple[sp.Symbol, sp.Expr]]  # sin/cos of offset angles, from their variable part's pair
+
+
 def lower(spec: FunctionSpec) -> CodeModel:
-    """Hoist trig, CSE and collect everything a backend prints, deterministically."""
+    """Hoist trig, CSE and collect everything a backend prints, deterministically: the stages below,
+    each a function of its own with unit tests (tests/test_printer_stages.py)."""
     # The straight-line form where the spec gives one: its bindings are CSE'd with the outputs.
     bindings = list(spec.bindings) if spec.structured else []
     outputs_form = list(spec.structured) if spec.structured else spec.output_expressions()
-    expressions = [value for _, value in bindings] + outputs_form
+    hoisted = hoist_trig([value for _, value in bindings] + outputs_form, spec.split_offset_angles)
+    constants = dict(spec.constants)
+    expressions, derived = freeze_constants(hoisted.expressions, hoisted.derived, constants)
+    temporaries, reduced, bound = common_subexpressions(expressions, [s for s, _ in bindings])
+    folded, kept = fold_trivial(temporaries + bound, constants)
+    temporaries, reduced = renumber(kept, folded, reduced)
+    temporaries, reduced = prepend_offset_trig(derived, temporaries, reduced)
+    temporaries, reduced = _fewer_negations(temporaries, reduced, constants)
+    temporaries = _late(temporaries, {symbol for symbol, _ in derived})
+    return collect(spec, hoisted, temporaries, reduced, constants)
+
+
+def hoist_trig(expressions: list[sp.Expr], split_offsets: bool) -> Hoisted:
+    """Stage 1: one symbol per sin and cos of each distinct angle (`s_x`, `c_x`; compound angles get
+    locals q0, q1, ...). An angle with a constant offset (alpha3 + pi/4) gets its sin/cos from those of
+    the variable part and exact constants: the variable part is often small (a deviation), glibc's
+    sincos is cheaper there, and the variable part may be an angle of its own."""
     atoms = set()
     for expression in expressions:
         atoms |= expression.atoms(sp.sin, sp.cos)
-    # An angle with a constant offset (alpha3 + pi/4) gets its sin/cos from those of the variable
-    # part and exact constants: the variable part is often small (a deviation), and glibc's sincos
-    # is cheaper there, and the variable part may be an angle of its own.
     offsets = {}  # angle -> (variable part, constant part)
     for atom in list(atoms):
         variable, constant = _split_offset(atom.args[0])
-        if constant != 0 and spec.split_offset_angles:
+        if constant != 0 and split_offsets:
             offsets[atom.args[0]] = (variable, constant)
             atoms |= sp.sin(variable).atoms(sp.sin) | sp.cos(variable).atoms(sp.cos)
     angles = sorted({atom.args[0] for atom in atoms} - set(offsets), key=sp.default_sort_key)
     for angle in angles:
         if angle.could_extract_minus_sign():  # sympy's canonical form never leaves one; be sure
             raise AssertionError(f"angle {angle} is not canonical: would print sin(-x)")
-    # Symbols are their own angle locals; compound angles (alpha3 + pi/4) get q0, q1, ...
     compound = [(f"q{i}", a) for i, a in enumerate(a for a in angles if not isinstance(a, sp.Symbol))]
     names = {angle: name for name, angle in compound}
     names.update({angle: angle.name for angle in angles if isinstance(angle, sp.Symbol)})
@@ -118,7 +143,6 @@ def lower(spec: FunctionSpec) -> CodeModel:
             symbol = sp.Symbol(f"{function.__name__[0]}_{names[angle]}", real=True)
             replacements[function(angle)] = symbol
             trig_symbols[symbol] = Trig(symbol.name, function.__name__, names[angle])
-    # sin/cos of an offset angle: symbols now, defined after CSE from the variable part's pair.
     derived = []  # (symbol, definition)
     for i, (angle, (variable, constant)) in enumerate(sorted(offsets.items(), key=lambda a: sp.default_sort_key(a[0]))):
         s_v, c_v = (sp.sympify(f(variable)).xreplace(replacements) for f in (sp.sin, sp.cos))
@@ -127,50 +151,74 @@ def lower(spec: FunctionSpec) -> CodeModel:
             symbol = sp.Symbol(f"{function.__name__[0]}_q{len(compound) + i}", real=True)
             replacements[function(angle)] = symbol
             derived.append((symbol, sp.factor_terms(value)))
-    hoisted = [expression.xreplace(replacements) for expression in expressions]
-    constants = dict(spec.constants)
-    frozen = _freeze_irrational(hoisted + [value for _, value in derived], constants)
-    hoisted, derived = frozen[:len(hoisted)], [(s, v) for (s, _), v in zip(derived, frozen[len(hoisted):])]
-    temporaries, reduced = sp.cse(hoisted, symbols=sp.numbered_symbols(TEMPORARY_PREFIX, real=True),
+    return Hoisted([expression.xreplace(replacements) for expression in expressions], angles, names, compound,
+                   trig_symbols, derived)
+
+
+def freeze_constants(expressions: list[sp.Expr], derived: list, constants: dict) -> tuple[list, list]:
+    """Stage 2: irrational constants (sqrt(2)/2) become symbols, so CSE treats them as atoms; their
+    exact values go into `constants` (the printers write them as literals)."""
+    frozen = _freeze_irrational(expressions + [value for _, value in derived], constants)
+    return frozen[:len(expressions)], [(s, v) for (s, _), v in zip(derived, frozen[len(expressions):])]
+
+
+def common_subexpressions(expressions: list[sp.Expr], bindings: list[sp.Symbol]) -> tuple[list, list, list]:
+    """Stage 3: sympy's CSE in canonical order. The first `len(bindings)` expressions are the spec's
+    bindings: they come back as (symbol, reduced value) definitions beside CSE's own temporaries."""
+    temporaries, reduced = sp.cse(expressions, symbols=sp.numbered_symbols(TEMPORARY_PREFIX, real=True),
                                   order="canonical")
-    reduced, bound = reduced[len(bindings):], [(s, v) for (s, _), v in zip(bindings, reduced)]
-    # A temporary that is only a constant (sqrt(2)/2) is folded back into the literals that use it;
-    # a binding that CSE made a plain symbol is an alias.
-    folded = {}
-    kept = []
-    for symbol, expression in temporaries + bound:
+    return temporaries, reduced[len(bindings):], list(zip(bindings, reduced[:len(bindings)]))
+
+
+def fold_trivial(definitions: list, constants: dict) -> tuple[dict, list]:
+    """Stage 4: a definition that is only a constant (sqrt(2)/2) is folded back into the literals that
+    use it, and one that CSE made a plain symbol is an alias: (folded symbol -> value, kept definitions
+    in dependency order)."""
+    folded, kept = {}, []
+    for symbol, expression in definitions:
         expression = expression.xreplace(folded)
         if expression.free_symbols <= set(constants) or expression.is_Symbol:
             folded[symbol] = expression
         else:
             kept.append((symbol, expression))
-    kept = _dependency_order(kept)
-    # Number what is left t0, t1, ... without gaps.
+    return folded, _dependency_order(kept)
+
+
+def renumber(kept: list, folded: dict, reduced: list) -> tuple[list, list]:
+    """Stage 5: the kept temporaries numbered t0, t1, ... without gaps, in their order; the folded
+    symbols substituted everywhere."""
     renumbered = {old: sp.Symbol(f"{TEMPORARY_PREFIX}{i}", real=True) for i, (old, _) in enumerate(kept)}
-    rename = lambda e: e.xreplace(folded).xreplace(renumbered)  # noqa: E731
-    temporaries = [(renumbered[old], rename(expression)) for old, expression in kept]
-    reduced = [rename(expression) for expression in reduced]
-    # The offset angles' sin/cos come first (they use only trig); only those that are used.
+
+    def rename(expression):
+        return expression.xreplace(folded).xreplace(renumbered)
+
+    return [(renumbered[old], rename(value)) for old, value in kept], [rename(value) for value in reduced]
+
+
+def prepend_offset_trig(derived: list, temporaries: list, reduced: list) -> tuple[list, list]:
+    """Stage 6: the offset angles' sin/cos (they use only trig) first, those that are used; an output
+    equal to a temporary's expression (sympy's cse can leave one) reads the temporary."""
     referenced = set().union(*[e.free_symbols for _, e in temporaries], *[e.free_symbols for e in reduced])
     temporaries = [(symbol, value) for symbol, value in derived if symbol in referenced] + temporaries
-    # sympy's cse can leave an output equal to a temporary's expression (its -x*y post-pass).
     known = {expression: symbol for symbol, expression in temporaries}
-    reduced = [known.get(expression, expression) for expression in reduced]
-    temporaries, reduced = _fewer_negations(temporaries, reduced, constants)
-    temporaries = _late(temporaries, {symbol for symbol, _ in derived})
+    return temporaries, [known.get(expression, expression) for expression in reduced]
+
+
+def collect(spec: FunctionSpec, hoisted: Hoisted, temporaries: list, reduced: list, constants: dict) -> CodeModel:
+    """Last stage: what the statements use -- trig in angle order (sin before cos), compound angles,
+    vector elements to unpack, unused inputs, the outputs element by element -- and the op count."""
     used = set()
     for expression in [e for _, e in temporaries] + list(reduced):
         used |= expression.free_symbols
-    trig = [trig_symbols[s] for s in sorted(trig_symbols, key=lambda s: s.name) if s in used]
-    # Keep the angle order (sorted angles), sin before cos, so that output reads naturally.
-    order = {names[a]: i for i, a in enumerate(angles)}
+    trig = [hoisted.trig_symbols[s] for s in sorted(hoisted.trig_symbols, key=lambda s: s.name) if s in used]
+    order = {hoisted.names[a]: i for i, a in enumerate(hoisted.angles)}
     trig.sort(key=lambda t: (order[t.angle], t.function != "sin"))
     used_angles = {t.angle for t in trig}
     inputs_used = set(used)
-    for angle, name in names.items():
+    for angle, name in hoisted.names.items():
         if name in used_angles:
             inputs_used |= angle.free_symbols
-    compound = [(name, angle) for name, angle in compound if name in used_angles]
+    compound = [(name, angle) for name, angle in hoisted.compound if name in used_angles]
     unpack, unused = [], []
     for argument in spec.inputs:
         if argument.element_names:
