@@ -15,8 +15,9 @@ import pytest
 from conftest import ROOT
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, NoiseDensities, parameter_vector
 from fixturegen.cli.main import main
-from fixturegen.calibration.observability import (PlanFunctions, JointProblem, prior_mask, analyse, bins_from_plan,
-                                        estimate_jointly_from_bins, rotation_vector, skew)
+from fixturegen.attitude import skew
+from fixturegen.calibration.observability import (JointProblem, PlanFunctions, analyse, bins_from_plan,
+                                                  estimate_jointly_from_bins, prior_mask, rotation_vector)
 from fixturegen.model.plan import load_plan
 from fixturegen.calibration.simulate import gauss_markov, load_truth
 from fixturegen.units import ARCSEC, DEG
