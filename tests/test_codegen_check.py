@@ -17,7 +17,7 @@ from conftest import ROOT, UPDATE_GOLDEN
 from fixturegen import cli
 from fixturegen.codegen import render_station, write_station
 from fixturegen.codegen.printer import ExpressionPrinter, digits17, lower
-from fixturegen.codegen.spec import FunctionSpec, _output, _scalar, station_functions
+from fixturegen.codegen.spec import FunctionSpec, output_argument, scalar_argument, station_functions
 
 GOLDEN = ROOT / "tests" / "golden"
 
@@ -146,8 +146,8 @@ PRINTER_CASES = [
 def test_printer_cases_match_golden():
     lines = []
     for number, expression in enumerate(PRINTER_CASES):
-        spec = FunctionSpec(f"case{number}", "", (_scalar(x, "", ""), _scalar(y, "", ""), _scalar(z, "", "")),
-                            (_output("out", sp.Matrix([expression]), "", ""),))
+        spec = FunctionSpec(f"case{number}", "", (scalar_argument(x, "", ""), scalar_argument(y, "", ""), scalar_argument(z, "", "")),
+                            (output_argument("out", sp.Matrix([expression]), "", ""),))
         model = lower(spec)
         printer = ExpressionPrinter("FG_C({})".format, model.constants, explicit_precedence=True)
         lines.append(f"# {sp.sstr(expression)}: {model.ops.text()}")

@@ -80,11 +80,11 @@ class FunctionSpec:
         return [e.xreplace(values) for e in self.output_expressions()]
 
 
-def _scalar(symbol: sp.Symbol, unit: str, doc: str) -> Argument:
+def scalar_argument(symbol: sp.Symbol, unit: str, doc: str) -> Argument:
     return Argument(symbol.name, (symbol,), (1, 1), unit, doc)
 
 
-def _output(name: str, matrix: sp.Matrix, unit: str, doc: str) -> Argument:
+def output_argument(name: str, matrix: sp.Matrix, unit: str, doc: str) -> Argument:
     return Argument(name, tuple(sp.sympify(e) for e in matrix), (matrix.rows, matrix.cols), unit, doc)
 
 
@@ -202,11 +202,11 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
     dev = (Argument("deviations", tuple(deviations), (len(deviations), 1), "rad",
                     f"measured {whose} deviations, in this order: " + ", ".join(dev_names), dev_names),) \
         if deviations else ()
-    tilt = _scalar(TILT, "rad", "outer (tilt) axis angle of the turntable")
-    index = _scalar(INDEX, "rad", "inner (index) axis angle of the turntable")
-    azimuth = _scalar(AZIMUTH, "rad", "table azimuth: from true North to the tilt axis, about Down")
-    lat = _scalar(LAT, "rad", "site geodetic latitude")
-    g = _scalar(G, "m/s^2", "local gravity magnitude")
+    tilt = scalar_argument(TILT, "rad", "outer (tilt) axis angle of the turntable")
+    index = scalar_argument(INDEX, "rad", "inner (index) axis angle of the turntable")
+    azimuth = scalar_argument(AZIMUTH, "rad", "table azimuth: from true North to the tilt axis, about Down")
+    lat = scalar_argument(LAT, "rad", "site geodetic latitude")
+    g = scalar_argument(G, "m/s^2", "local gravity magnitude")
 
     simple = sd.simple["C_N_X"]
     f_B = -G * rotate(simple, sp.Matrix([0, 0, 1]))
@@ -240,20 +240,20 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
     w_doc = "earth rate in the body frame X: C_N^X Omega [cos lat, 0, -sin lat]"
     functions = [
         FunctionSpec("correction", "Correction matrix C_B^X of the fixture (identity at zero deviations).",
-                     dev, (_output("C_B_X", correction, "1", "correction DCM C_B^X, row-major"),),
+                     dev, (output_argument("C_B_X", correction, "1", "correction DCM C_B^X, row-major"),),
                      (), *straight.get("correction", ())),
         FunctionSpec("dcm", "Full DCM C_N^X from navigation frame N (NED) to the actual body frame X.",
-                     (tilt, index, azimuth) + dev, (_output("C_N_X", dcm, "1", "DCM C_N^X, row-major"),),
+                     (tilt, index, azimuth) + dev, (output_argument("C_N_X", dcm, "1", "DCM C_N^X, row-major"),),
                      (), *straight.get("dcm", ())),
         FunctionSpec("reference", "Reference values of a static test: specific force and earth rate in X.",
                      (tilt, index, azimuth, lat, g) + dev,
-                     (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc)),
+                     (output_argument("f_B", f_B, "m/s^2", f_doc), output_argument("w_B", w_B, "rad/s", w_doc)),
                      earth_rate, tuple(bindings.items), tuple(f_bound) + tuple(w_bound)),
         FunctionSpec("rate_axes", "Table-rate terms of rate tests: body angular velocity per unit table "
                      "rate about each table axis; the gyros sense w_B + rate * u_axis.",
                      (tilt, index) + dev,
-                     (_output("u_tilt", u_tilt, "rad/s per rad/s", "body rate per unit tilt-axis rate"),
-                      _output("u_index", u_index, "rad/s per rad/s", "body rate per unit index-axis rate")),
+                     (output_argument("u_tilt", u_tilt, "rad/s per rad/s", "body rate per unit tilt-axis rate"),
+                      output_argument("u_index", u_index, "rad/s per rad/s", "body rate per unit index-axis rate")),
                      (), *straight.get("rate_axes", ())),
     ]
     if deviations and long_chain:
@@ -277,8 +277,8 @@ def station_functions(sd: StationDerivation) -> list[FunctionSpec]:
             "reference_jacobian", "Reference values and their Jacobian with respect to the deviations "
             "(one CSE over values and derivatives).",
             (tilt, index, azimuth, lat, g) + dev,
-            (_output("f_B", f_B, "m/s^2", f_doc), _output("w_B", w_B, "rad/s", w_doc),
-             _output("df_B_ddev", jac_f, "m/s^2/rad", "d f_B / d deviations, row-major 3 x n"),
-             _output("dw_B_ddev", jac_w, "rad/s/rad", "d w_B / d deviations, row-major 3 x n")),
+            (output_argument("f_B", f_B, "m/s^2", f_doc), output_argument("w_B", w_B, "rad/s", w_doc),
+             output_argument("df_B_ddev", jac_f, "m/s^2/rad", "d f_B / d deviations, row-major 3 x n"),
+             output_argument("dw_B_ddev", jac_w, "rad/s/rad", "d w_B / d deviations, row-major 3 x n")),
             earth_rate, *extra, split_offset_angles=False))
     return functions
