@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import re
 import shutil
 import time
 from pathlib import Path
@@ -49,6 +50,12 @@ def tree(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("shipped")
     for folder in ("fixtures", "examples"):
         shutil.copytree(ROOT / folder, root / folder)
+    for relative in SHIPPED:
+        if kind_of(relative) == "columns":  # what an import map reads: a tiny log and its sections
+            folder = root / relative.parent
+            (folder / "log.csv").write_text("PacketCounter,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z\n"
+                                            + "".join(f"{k},0.1,0.2,9.8,0.01,0.02,0.03\n" for k in range(4)))
+            (folder / "sections.csv").write_text("id,start,end\n1,0,2\n2,2,4\n")
     return root
 
 
@@ -77,22 +84,35 @@ def mutated(draw):
     return relative, text
 
 
+def kind_of(relative: Path) -> str:
+    """The shipped file's kind (its `kind:` line); the printed-matrix examples have none: 'matrix'."""
+    match = re.search(r"^kind:\s*(\w+)", (ROOT / relative).read_text(), re.MULTILINE)
+    return match.group(1) if match else "matrix"
+
+
+#: What reads each kind of shipped file.
+READERS = {"turntable": "verify", "fixture": "verify", "station": "verify", "plan": "load", "truth": "load",
+           "matrix": "compare", "columns": "import"}
+
+
 def run(tree: Path, relative: Path, text: str) -> tuple[int, str]:
     """Run what reads this kind of file on the mutated copy; (exit status, stderr)."""
     path = tree / relative.parent / f"mutated_{relative.name}"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    folder = relative.parts[1] if len(relative.parts) > 2 else ""
-    if folder in ("plans", "truth"):  # loading is what reads them; simulate/calibrate only add arithmetic
+    reader = READERS[kind_of(relative)]
+    if reader == "load":  # loading is what reads them; simulate/calibrate only add arithmetic
         from fixturegen.model.plan import load_plan
         from fixturegen.calibration.simulate import load_truth
-
         try:
-            (load_plan if folder == "plans" else load_truth)(path)
+            (load_plan if kind_of(relative) == "plan" else load_truth)(path)
             return 0, ""
         except (FixtureError, UnplacedInputError) as error:
             return 2, str(error)
-    if relative.parts[0] == "examples":
+    if reader == "compare":
         args = ["compare", str(tree / "fixtures" / "fixtures" / "special45.yaml"), "--matrix", str(path)]
+    elif reader == "import":  # a four-row log of the map's columns beside it
+        args = ["import", str(tree / relative.parent / "log.csv"), "--columns", str(path), "--out",
+                str(tree / relative.parent / f"out_{time.monotonic_ns()}.npz")]
     else:
         args = ["verify", "--points", "2", str(path)]
     out, err = io.StringIO(), io.StringIO()
@@ -132,4 +152,5 @@ def test_every_shipped_file_is_fuzzed():
     """The kinds the runner knows cover every shipped file (a new folder would be fuzzed by verify)."""
     assert {p.parts[1] for p in SHIPPED if p.parts[0] == "fixtures"} == {"fixtures", "plans", "stations", "truth",
                                                                           "turntables"}
-    assert [p.name for p in SHIPPED if p.parts[0] == "examples"] == ["eq8_as_printed.yaml", "eq8_corrected.yaml"]
+    assert {kind_of(p) for p in SHIPPED} <= set(READERS), {kind_of(p) for p in SHIPPED} - set(READERS)
+    assert {kind_of(p) for p in SHIPPED if p.parts[0] == "examples"} >= {"matrix", "columns", "plan", "station"}
