@@ -173,6 +173,14 @@ def rotation_angle_between(c_a: np.ndarray, c_b: np.ndarray) -> float:
     return float(np.arctan2(sine, cosine))
 
 
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of two ``(n, 3)`` arrays: ``np.cross(a, b)``, written out by component
+    because np.cross's general axis handling costs ~5x more on long records."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.column_stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def coning_corrected_rotation_vectors(dtheta: np.ndarray, coning: bool = True) -> np.ndarray:
     """Body rotation vectors (rad, ``(n, 3)``) of successive angle increments ``dtheta`` (rad, ``(n, 3)``).
 
@@ -185,7 +193,7 @@ def coning_corrected_rotation_vectors(dtheta: np.ndarray, coning: bool = True) -
     if not coning:
         return dtheta.copy()
     previous = np.vstack([np.zeros((1, 3)), dtheta[:-1]])
-    return dtheta + np.cross(previous, dtheta) / 12.0
+    return dtheta + cross_rows(previous, dtheta) / 12.0
 
 
 def sculling_corrected_velocity_increments(dtheta: np.ndarray, dv: np.ndarray, sculling: bool = True) -> np.ndarray:
@@ -197,9 +205,9 @@ def sculling_corrected_velocity_increments(dtheta: np.ndarray, dv: np.ndarray, s
     """
     dtheta = np.asarray(dtheta, dtype=float)
     dv = np.asarray(dv, dtype=float)
-    corrected = dv + 0.5 * np.cross(dtheta, dv)
+    corrected = dv + 0.5 * cross_rows(dtheta, dv)
     if sculling:
         previous_dtheta = np.vstack([np.zeros((1, 3)), dtheta[:-1]])
         previous_dv = np.vstack([np.zeros((1, 3)), dv[:-1]])
-        corrected += (np.cross(previous_dtheta, dv) + np.cross(previous_dv, dtheta)) / 12.0
+        corrected += (cross_rows(previous_dtheta, dv) + cross_rows(previous_dv, dtheta)) / 12.0
     return corrected

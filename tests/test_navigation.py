@@ -308,3 +308,23 @@ def test_sculling_correction_removes_the_sculling_error():
     assert uncorrected == pytest.approx(-SCULL_FORCE * SCULL_ANGLE / 2.0 * (1.0 - math.sin(wh) / wh) * seconds, rel=0.02)
     assert abs(corrected) < abs(uncorrected) / 100.0
     assert abs(sculling_velocity_error(400.0, seconds, sculling=True)[0]) < abs(corrected) / 12.0
+
+
+def test_compiled_loop_is_the_interpreted_loop(monkeypatch):
+    """numba compiles navigation_loop.integrate without fastmath: on a moving, free-vertical record the
+    compiled navigator agrees with the same loop run by Python to rounding (1e-12 relative)."""
+    from fixturegen import navigation_loop
+
+    rng = np.random.default_rng(7)
+    n = 2000
+    gyro = 0.05 * rng.standard_normal((n, 3))
+    accel = np.array([0.5, -0.3, -9.8]) + 2.0 * rng.standard_normal((n, 3))
+    initial = InitialState(LAT, LON, HEIGHT, ATTITUDE, v_ned=(20.0, -5.0, 1.0))
+    kwargs = dict(hold_height=False, gravity=9.79)
+    compiled = navigate(initial, gyro, accel, 0.01, **kwargs)
+    monkeypatch.setattr(navigation_loop, "integrate", navigation_loop.integrate.py_func)
+    interpreted = navigate(initial, gyro, accel, 0.01, **kwargs)
+    for name in ("delta_lat", "delta_lon", "delta_height", "v_ned", "quaternion"):
+        a, b = getattr(compiled, name), getattr(interpreted, name)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)), err_msg=name)
+    assert np.max(np.abs(interpreted.delta_height)) > 1.0  # the record really moves
