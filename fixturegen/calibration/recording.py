@@ -21,7 +21,6 @@ encoder values are excluded, counted and reported (`Recording.exclusions`), neve
 
 from __future__ import annotations
 
-import io
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -180,7 +179,7 @@ class _Table:
         newlines = _newlines(self)
         start = 0 if row == 0 else int(newlines[row - 1]) + 1
         end = int(newlines[row]) if row < len(newlines) else len(self.raw)
-        fields = self.raw[start:end].split(b",")
+        fields = bytes(self.raw[start:end]).split(b",")
         k = self.names.index(column)
         offset = sum(len(f) + 1 for f in fields[:k])
         return Location(self.path, line, offset + 1, column)
@@ -199,13 +198,18 @@ def _read_csv(path: Path) -> _Table:
     raw = path.read_bytes()
     if b"\r" in raw:
         raw = raw.replace(b"\r\n", b"\n")
-    header, _, body = raw.partition(b"\n")
+    header_end = raw.find(b"\n")
+    header = raw if header_end < 0 else raw[:header_end]
     names = [name.strip() for name in header.decode("utf-8", errors="replace").split(",")]
     header_columns, offset = {}, 1
     for name, text in zip(names, header.decode("utf-8", errors="replace").split(",")):
         header_columns[name] = offset + len(text) - len(text.lstrip())
         offset += len(text) + 1
-    body = body.rstrip(b"\n")
+    # The body as a view of the file's bytes: slicing bytes would copy the whole file, twice.
+    body_end = len(raw)
+    while body_end > len(header) and raw[body_end - 1] == ord("\n"):
+        body_end -= 1
+    body = memoryview(raw)[min(len(header) + 1, body_end):body_end]
     width = len(names)
     table = _Table(path, names, {}, None, body, header_columns)
     _check_column_names(table)
@@ -213,17 +217,39 @@ def _read_csv(path: Path) -> _Table:
         table.newlines = np.empty(0, dtype=np.int64)
         table.data = {name: np.empty(0) for name in names}
         return table
-    try:
-        # numpy >= 1.23 parses CSV in C: as fast as any bytes trick measured here (docs/calibration-data.md).
-        matrix = np.loadtxt(io.BytesIO(body), delimiter=",", dtype=float, ndmin=2, comments=None,
-                            encoding="latin-1")
-        if matrix.shape[1] != width:
-            raise ValueError("column count")
-    except ValueError:
+    columns = _parse_csv_body(body, width)
+    if columns is None:
         _locate_problem(table, width)
         raise FixtureError(Location(path), "could not parse the CSV body as numbers", "check the file") from None
-    table.data = {name: matrix[:, k] for k, name in enumerate(names)}
+    table.data = dict(zip(names, columns))
     return table
+
+
+def _parse_csv_body(body: bytes | memoryview, width: int) -> list[np.ndarray] | None:
+    """The float64 columns of a headerless CSV body of `width` columns, or None when it does not parse.
+
+    pyarrow's C++ reader (2.7x faster than np.loadtxt on 10^6 rows, benchmarks/bench_csv.py), set up to
+    accept what np.loadtxt and Python's float accept: no null markers (an empty field is an error, 'nan'
+    is NaN), no quoting, blank lines skipped. Columns are named by position, so a repeated header name
+    reaches the column checks instead of confusing the parser.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    positions = [f"c{k}" for k in range(width)]
+    try:
+        parsed = pa_csv.read_csv(
+            pa.py_buffer(body),
+            read_options=pa_csv.ReadOptions(column_names=positions),
+            parse_options=pa_csv.ParseOptions(delimiter=",", quote_char=False),
+            convert_options=pa_csv.ConvertOptions(column_types={name: pa.float64() for name in positions},
+                                                  null_values=[], strings_can_be_null=False,
+                                                  quoted_strings_can_be_null=False))
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        return None
+    # A body of one parser block comes back as read-only views of Arrow memory; longer ones as new arrays.
+    arrays = [column.to_numpy() for column in parsed.columns]
+    return [array if array.flags.writeable else array.copy() for array in arrays]
 
 
 def _newlines(table: _Table) -> np.ndarray:
@@ -249,7 +275,7 @@ def _locate_problem(table: _Table, width: int) -> None:
 
 def _locate_bad_field(table: _Table) -> None:
     """The fast parser stopped early: find the first field Python cannot read as a number, and say where."""
-    lines = table.raw.split(b"\n")
+    lines = bytes(table.raw).split(b"\n")
     for row in range(len(lines)):
         for k, text in enumerate(lines[row].split(b",")):
             stripped = text.strip()
@@ -581,13 +607,18 @@ def _checked_recording(table: _Table, plan, saturation, flatline_samples: int,
 
 # --- writing -------------------------------------------------------------------------------------
 
-def _csv_text(columns: dict[str, np.ndarray]) -> str:
-    names = list(columns)
-    # repr gives the shortest text that reads back to the same float: CSV and NPZ hold equal values.
-    text_columns = [columns[n].astype(np.int64).astype(str).tolist() if n == "test_id"
-                    else list(map(repr, columns[n].astype(float).tolist())) for n in names]
-    rows = map(",".join, zip(*text_columns))
-    return ",".join(names) + "\n" + "\n".join(rows) + "\n"
+def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write `columns` as CSV to `path`: header, then test_id as integers and every other column as the
+    shortest text that reads back to the same float (Arrow's writer, 5x faster than repr per value and
+    streamed to the file), so CSV and NPZ hold equal values. Arrow writes 1.0 as `1`, -0.0 as `-0`."""
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    table = pa.table({name: pa.array(values.astype(np.int64) if name == "test_id" else values.astype(float))
+                      for name, values in columns.items()})
+    with pa.OSFile(str(path), "wb") as handle:
+        handle.write((",".join(columns) + "\n").encode())
+        pa_csv.write_csv(table, handle, pa_csv.WriteOptions(include_header=False, quoting_style="none"))
 
 
 def write_recording(path: str | Path, recording: Recording, suffix: str | None = None) -> None:
@@ -600,8 +631,7 @@ def write_recording(path: str | Path, recording: Recording, suffix: str | None =
                   for name, values in columns.items()}
         atomic_write(path, lambda tmp: _save_npz(tmp, arrays))
     else:
-        text = _csv_text(columns)
-        atomic_write(path, lambda tmp: tmp.write_text(text))
+        atomic_write(path, lambda tmp: _write_csv(tmp, columns))
 
 
 def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
