@@ -4,7 +4,8 @@
 
 Each command runs in a fresh interpreter (this venv's python and its `fixturegen` script), interleaved so that load on the shared
 machine hits all alike; CPU time (user + system) of each child from os.wait4, medians over `--repeat`.
-Target (issue 15): each fixturegen command <= 1.5x the numpy import.
+Targets (issue 15): --version and --help <= 1.5x the numpy import; verify of a shipped station <= 0.5 s
+beyond start-up (the `--version` run).
 """
 
 from __future__ import annotations
@@ -16,12 +17,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+STATIONS = Path(__file__).resolve().parents[1] / "fixtures" / "stations"
 SCRIPT = str(Path(sys.executable).with_name("fixturegen"))  # the console script `make setup` installs
 COMMANDS = {
     "python -c 'import numpy' (baseline)": [sys.executable, "-c", "import numpy"],
     "python -c 'pass'": [sys.executable, "-c", "pass"],
     "fixturegen --version": [SCRIPT, "--version"],
     "fixturegen --help": [SCRIPT, "--help"],
+    "fixturegen verify stations/flat.yaml": [SCRIPT, "verify", str(STATIONS / "flat.yaml")],
+    "fixturegen verify stations/special45.yaml": [SCRIPT, "verify", str(STATIONS / "special45.yaml")],
 }
 
 
@@ -42,10 +46,12 @@ def main() -> None:
         for name, command in COMMANDS.items():
             times[name].append(child_cpu_seconds(command))
     baseline = statistics.median(next(iter(times.values())))
+    version = statistics.median(times["fixturegen --version"])
     print(f"CPU time per run, median of {args.repeat}:")
     for name, values in times.items():
         median = statistics.median(values)
-        print(f"  {name:38s} {median * 1e3:7.1f} ms  {median / baseline:5.2f}x the numpy import")
+        beyond = f"  {median - version:6.3f} s beyond --version" if "verify" in name else ""
+        print(f"  {name:42s} {median * 1e3:7.1f} ms  {median / baseline:5.2f}x the numpy import{beyond}")
 
 
 if __name__ == "__main__":

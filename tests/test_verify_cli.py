@@ -18,7 +18,7 @@ def test_every_shipped_file_verifies(run_cli):
     assert status == 0, out + err
     assert "FAIL" not in out
     for needed in ["proper rotation by construction (proof)", "C_B_X = I at zero deviations (exact)",
-                   "(numeric (100 points, 50 digits))", "invariant 'paper Eq. (3)' (exact)",
+                   "(numeric (100 points in float64, 5 at 50 digits))", "invariant 'paper Eq. (3)' (exact)",
                    "invariant 'paper Eq. (6)' (exact)", "invariant 'X accelerometer zero at 90 deg tilt' (exact)"]:
         assert needed in out
 

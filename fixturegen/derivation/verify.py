@@ -8,8 +8,12 @@ Proofs, and why they are enough:
 * *Identity at zero deviations* by exact substitution into the correction's closed form, and on
   its chain (which must collapse to the empty chain).
 * *Closed form = product of the file's rotations*, det = +1 and C C^T = I of the closed form itself,
-  checked numerically (mpmath, 50 digits, against an independent factor-by-factor product) at
-  `points` random inputs: these catch any slip in the chain algebra or in sympy's arithmetic.
+  checked numerically against an independent factor-by-factor product of the file's rotations: at
+  `points` random inputs in float64 (numpy, all points at once, tolerance FLOAT_TOLERANCE) for the
+  canonical chain the closed form is built from, and at the first PRECISE_POINTS of them with 50
+  digits (mpmath, tolerance TOLERANCE) for the closed form itself. These catch any slip in the chain
+  algebra or in sympy's arithmetic: a wrong term is an analytic function that is nonzero at almost
+  every point, and the 50-digit points see differences far below double precision.
 Declared invariants are proved exactly where a structural or small exact check settles them, and
 otherwise checked numerically; each result says which.
 """
@@ -22,6 +26,7 @@ from functools import lru_cache
 from typing import Callable, Sequence
 
 import mpmath
+import numpy as np
 import sympy as sp
 
 from .chain import Rotation, SimpleChain, elementary, rotate_rows, simplify_chain
@@ -33,6 +38,10 @@ DIGITS = 50
 #: Agreement demanded of 50-digit evaluations: far below double precision, far above round-off.
 TOLERANCE = mpmath.mpf(10) ** (-(DIGITS - 10))
 DEFAULT_POINTS = 100
+#: Of the random points, this many are also evaluated with DIGITS digits; all of them in float64.
+PRECISE_POINTS = 5
+#: Agreement demanded in float64: products of a dozen rotations round to ~1e-15.
+FLOAT_TOLERANCE = 1e-12
 #: Canonical chains up to this many factors are also evaluated as sympy closed forms (see _check_matrices).
 SYMBOLIC_FACTORS = 8
 SEED = 20261213
@@ -99,6 +108,40 @@ class _Evaluator:
             result = rotate_rows(rotation.axis, *self.cos_sin(rotation.angle, point), result)
         return result
 
+    # float64, every point at once: `columns` holds one array of values per symbol.
+
+    def compile_float(self, elements: Sequence) -> Callable:
+        key = ("float",) + tuple(id(e) for e in elements)
+        if key not in self._cache:
+            self._cache[key] = (sp.lambdify(self.symbols, list(elements), modules="numpy", cse=True), elements)
+        return self._cache[key][0]
+
+    def values_float(self, elements: Sequence, columns: Sequence[np.ndarray]) -> np.ndarray:
+        """(n, len(elements)) float64 values of the elements at the n points."""
+        n = len(columns[0])
+        values = self.compile_float(elements)(*columns)
+        return np.column_stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values])
+
+    def prepare_angles(self, chains: Sequence[Sequence[Rotation]], columns: Sequence[np.ndarray]) -> None:
+        """Evaluate the angles of all `chains` at once (one lambdify: printing dominates its cost)."""
+        angles = list(dict.fromkeys(r.angle for chain in chains for r in chain))
+        values = self.values_float(angles, columns) if angles else np.empty((len(columns[0]), 0))
+        self._angles = {angle: values[:, k] for k, angle in enumerate(angles)}
+
+    def chain_float(self, chain: Sequence[Rotation], columns: Sequence[np.ndarray]) -> np.ndarray:
+        """R_n ... R_1 at every point, (n, 3, 3), rotating two rows per factor as `chain` does."""
+        n = len(columns[0])
+        result = np.tile(np.eye(3), (n, 1, 1))
+        for rotation in chain:
+            if rotation.angle not in getattr(self, "_angles", {}):
+                self.prepare_angles([chain], columns)
+            angle = self._angles[rotation.angle]
+            result = rotate_rows(rotation.axis, np.cos(angle), np.sin(angle), result)
+        return result
+
+    def simple_chain_float(self, simple: SimpleChain, columns: Sequence[np.ndarray]) -> np.ndarray:
+        return np.asarray(simple.permutation, dtype=float) @ self.chain_float(simple.rotations, columns)
+
 
 def _max_abs(a, b=None) -> mpmath.mpf:
     return max(abs(a[i][j] - (b[i][j] if b is not None else 0)) for i in range(3) for j in range(3))
@@ -112,6 +155,20 @@ def _orthogonality_error(m) -> mpmath.mpf:
 def _det(m):
     return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
             + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+
+def float_points(symbols: Sequence[sp.Symbol], ranges: dict, count: int, seed: int = SEED) -> list[np.ndarray]:
+    """Reproducible random inputs in float64, one array per symbol, drawn as `random_points` draws them."""
+    draws = np.random.default_rng(seed).random((count, len(symbols)))
+    columns = []
+    for k, symbol in enumerate(symbols):
+        lo, hi = (float(v) for v in ranges.get(symbol, (-mpmath.pi, mpmath.pi)))
+        columns.append(lo + (hi - lo) * draws[:, k])
+    return columns
+
+
+def _float_max_abs(a: np.ndarray, b: np.ndarray | None = None) -> float:
+    return float(np.max(np.abs(a - b if b is not None else a))) if a.size else 0.0
 
 
 def random_points(symbols: Sequence[sp.Symbol], ranges: dict, count: int, seed: int = SEED) -> list[list]:
@@ -150,10 +207,28 @@ def _factors_proper(simple: SimpleChain) -> tuple[bool, str]:
         "" if simple.permutation == ((1, 0, 0), (0, 1, 0), (0, 0, 1)) else " and a quarter-turn permutation")
 
 
+@dataclass(frozen=True)
+class _Points:
+    """The random inputs of the numeric checks: all in float64 (`columns`, one array per symbol) and the
+    first few as 50-digit points (`precise`)."""
+
+    columns: list
+    precise: list
+
+    @property
+    def method(self) -> str:
+        return f"numeric ({len(self.columns[0])} points in float64, {len(self.precise)} at {DIGITS} digits)"
+
+    @staticmethod
+    def draw(symbols: Sequence[sp.Symbol], ranges: dict, count: int) -> "_Points":
+        return _Points(float_points(symbols, ranges, count), random_points(symbols, ranges, min(count, PRECISE_POINTS)))
+
+
 def _check_matrices(named: dict[str, tuple[SimpleChain, Sequence[Rotation]]], evaluator: _Evaluator,
-                    points: list[list]) -> list[PropertyResult]:
+                    points: _Points) -> list[PropertyResult]:
     results = []
-    method = f"numeric ({len(points)} points, {DIGITS} digits)"
+    identity = np.eye(3)
+    evaluator.prepare_angles([c for simple, chain in named.values() for c in (simple.rotations, chain)], points.columns)
     for name, (simple, chain) in named.items():
         holds, detail = _factors_proper(simple)
         results.append(PropertyResult(f"{name} is a proper rotation by construction", holds, "proof", detail))
@@ -162,24 +237,40 @@ def _check_matrices(named: dict[str, tuple[SimpleChain, Sequence[Rotation]]], ev
         # factor by factor instead: the very product the closed form is built from.
         symbolic = len(simple.rotations) <= SYMBOLIC_FACTORS
         closed = simple.matrix() if symbolic else None
+        # float64 at every point checks the chain algebra (canonical chain against the file's chain, factor
+        # by factor); the 50-digit points check the closed form itself against the file's chain.
+        m = evaluator.simple_chain_float(simple, points.columns)
+        float_chain = _float_max_abs(m, evaluator.chain_float(chain, points.columns))
+        float_orth = _float_max_abs(m @ np.swapaxes(m, 1, 2), identity)
+        float_det = _float_max_abs(np.linalg.det(m), np.ones(len(m)))
         worst_chain = worst_orth = worst_det = mpmath.mpf(0)
-        for point in points:
+        for point in points.precise:
             m = evaluator.matrix(closed, point) if symbolic else evaluator.simple_chain(simple, point)
             worst_chain = max(worst_chain, _max_abs(m, evaluator.chain(chain, point)))
             worst_orth = max(worst_orth, _orthogonality_error(m))
             worst_det = max(worst_det, abs(_det(m) - 1))
         how = "" if symbolic else f", canonical chain of {len(simple.rotations)} factors evaluated factor by factor"
         results.append(PropertyResult(f"{name} closed form equals the product of its rotations",
-                                      worst_chain < TOLERANCE, method,
-                                      f"max |difference| {mpmath.nstr(worst_chain, 3)}{how}"))
+                                      worst_chain < TOLERANCE and float_chain < FLOAT_TOLERANCE, points.method,
+                                      f"max |difference| {mpmath.nstr(worst_chain, 3)} ({float_chain:.1e} in "
+                                      f"float64){how}"))
         results.append(PropertyResult(f"{name} has det = +1 and C C^T = I", worst_orth < TOLERANCE and
-                                      worst_det < TOLERANCE, method,
+                                      worst_det < TOLERANCE and max(float_orth, float_det) < FLOAT_TOLERANCE,
+                                      points.method,
                                       f"max |det - 1| {mpmath.nstr(worst_det, 3)}, "
-                                      f"max |C C^T - I| {mpmath.nstr(worst_orth, 3)}"))
+                                      f"max |C C^T - I| {mpmath.nstr(worst_orth, 3)} "
+                                      f"({max(float_det, float_orth):.1e} in float64)"))
     return results
 
 
-def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", points) -> list[PropertyResult]:
+def _numeric_max_abs(elements: Sequence, evaluator: _Evaluator, points: _Points) -> tuple[mpmath.mpf, float]:
+    """Largest |value| of expressions over the precise points (50 digits) and over all points (float64)."""
+    precise = max((abs(mpmath.mpf(evaluator.compile(e)(*point))) for e in elements for point in points.precise),
+                  default=mpmath.mpf(0))
+    return precise, _float_max_abs(evaluator.values_float(elements, points.columns))
+
+
+def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", points: list) -> list[PropertyResult]:
     """Identity at zero deviations, exactly: on the chain (substitute, then the chain algebra must
     cancel every factor) and on the closed form (substitute, then each element must expand to 0 or
     1). Closed forms of constant angles other than multiples of 45 deg may leave algebraic numbers
@@ -232,11 +323,12 @@ def compare_matrices(derived: sp.Matrix, typed: sp.Matrix, evaluator: _Evaluator
 
 
 def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: dict[str, sp.Matrix],
-               evaluator: _Evaluator, points, symbols_by_name: dict[str, sp.Symbol], derivation=None) -> PropertyResult:
+               evaluator: _Evaluator, points: _Points, symbols_by_name: dict[str, sp.Symbol],
+               derivation=None) -> PropertyResult:
     name = f"invariant '{invariant.name}'"
-    numeric = f"numeric ({len(points)} points, {DIGITS} digits)"
+    numeric = points.method
     if invariant.deviation is not None:
-        return _axis_invariant(invariant, derivation, evaluator, points)
+        return _axis_invariant(invariant, derivation, evaluator, points.precise)
     if invariant.independent_of:
         matrix = matrices[invariant.matrix]
         variables = [symbols_by_name[v] for v in invariant.independent_of]
@@ -245,15 +337,13 @@ def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: di
             return PropertyResult(name, True, "proof", f"{invariant.matrix} does not contain "
                                   f"{', '.join(invariant.independent_of)}")
         # The symbol appears; it may still cancel. Its partial derivatives must vanish everywhere.
-        worst = mpmath.mpf(0)
-        for variable in present:
-            derivative = matrix.diff(variable)
-            for point in points:
-                worst = max(worst, _max_abs(evaluator.matrix(derivative, point)))
-        return PropertyResult(name, worst < TOLERANCE, numeric,
-                              f"max |d{invariant.matrix}/d({', '.join(map(str, present))})| {mpmath.nstr(worst, 3)}")
+        derivatives = [e for variable in present for e in matrix.diff(variable)]
+        worst, worst_float = _numeric_max_abs(derivatives, evaluator, points)
+        return PropertyResult(name, worst < TOLERANCE and worst_float < FLOAT_TOLERANCE, numeric,
+                              f"max |d{invariant.matrix}/d({', '.join(map(str, present))})| {mpmath.nstr(worst, 3)} "
+                              f"({worst_float:.1e} in float64)")
     if invariant.equals is not None:
-        rows = compare_matrices(matrices[invariant.matrix], sp.Matrix(invariant.equals), evaluator, points)
+        rows = compare_matrices(matrices[invariant.matrix], sp.Matrix(invariant.equals), evaluator, points.precise)
         bad = [(i + 1, j + 1) for i, j, _, _, equal, _ in rows if not equal]
         hows = {how for *_, equal, how in rows if equal}
         if bad:
@@ -264,8 +354,9 @@ def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: di
     element = _element(invariant.zero, outputs).subs(invariant.at)
     if sp.simplify(element) == 0:
         return PropertyResult(name, True, "exact", f"{invariant.zero} = 0 at the given values")
-    worst = max(abs(mpmath.mpf(evaluator.compile(element)(*point))) for point in points)
-    return PropertyResult(name, worst < TOLERANCE, numeric, f"max |{invariant.zero}| {mpmath.nstr(worst, 3)}")
+    worst, worst_float = _numeric_max_abs([element], evaluator, points)
+    return PropertyResult(name, worst < TOLERANCE and worst_float < FLOAT_TOLERANCE, numeric,
+                          f"max |{invariant.zero}| {mpmath.nstr(worst, 3)} ({worst_float:.1e} in float64)")
 
 
 def _axis_invariant(invariant: Invariant, derivation, evaluator: _Evaluator, points) -> PropertyResult:
@@ -342,13 +433,13 @@ def _fixture_matrices(fd: FixtureDerivation) -> dict:
 def _verify_fixture(fd: FixtureDerivation, count: int, station: StationDerivation | None = None) -> Report:
     symbols = [TILT, INDEX, AZIMUTH, LAT, G, *(station or fd).deviation_symbols]
     evaluator = _Evaluator(symbols)
-    points = random_points(symbols, _ranges(station or fd), count)
+    points = _Points.draw(symbols, _ranges(station or fd), count)
     named = _fixture_matrices(fd)
     if station is not None:
         named["C_N_T"] = (station.simple["C_N_T"], station.turntable_chain)
         named["C_N_X"] = (station.simple["C_N_X"], station.full_chain)
     results = _check_matrices(named, evaluator, points)
-    results += _identity_at_zero(fd, evaluator, points)
+    results += _identity_at_zero(fd, evaluator, points.precise)
     if station is not None and station.deviation_symbols != fd.deviation_symbols:
         results.append(_table_error_collapses(station.turntable_chain, station.deviation_symbols))
     by_name = {s.name: s for s in symbols}
@@ -380,7 +471,7 @@ def _verify_station(sd: StationDerivation, count: int) -> Report:
 def _verify_turntable(td: TurntableDerivation, count: int) -> Report:
     symbols = [TILT, AZIMUTH, *td.deviation_symbols]
     evaluator = _Evaluator(symbols)
-    points = random_points(symbols, _ranges(td), count)
+    points = _Points.draw(symbols, _ranges(td), count)
     named = {"C_N_T": (td.simple["C_N_T"], td.turntable.chain)}
     results = _check_matrices(named, evaluator, points)
     if td.deviation_symbols:
