@@ -218,7 +218,8 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
         axis.set_ylabel(f"mean residual, measured - model ({unit})")
         axis.set_title(f"{triad}: per-test mean residual with white-noise 1-sigma")
         axis.legend(loc="best", fontsize=8)
-        figure.tight_layout()
+        # Fixed margins that fit these labels: tight_layout would measure every text (a third of the plot's cost).
+        figure.subplots_adjust(left=0.085, right=0.985, bottom=0.12, top=0.92)
         path = directory / f"{stem}_{triad}.png"
         atomic_write(path, lambda temporary: figure.savefig(temporary, dpi=110, format="png"))
         plt.close(figure)
