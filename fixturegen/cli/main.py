@@ -231,6 +231,16 @@ def cmd_paper(args) -> int:
     return EXIT_OK
 
 
+def _one_blas_thread() -> None:
+    """Single-threaded BLAS unless the user says otherwise, set before any command imports numpy. The
+    arrays here are long and thin ((n, 3) @ (3, 3), Gram products of a few columns), where OpenBLAS threads
+    cost several times the CPU they save (6x on a 2-core machine; `paper` 16 -> 8 s CPU, docs/speed.md)."""
+    import os
+
+    for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
@@ -344,6 +354,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    _one_blas_thread()
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
