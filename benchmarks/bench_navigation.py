@@ -1,6 +1,6 @@
 """Benchmark: `navigation.navigate` with its compiled (numba) loop against the navigate before it (not a test).
 
-    .venv/bin/python benchmarks/bench_navigation.py [--seconds 300] [--rate 400] [--repeat 5]
+    .venv/bin/python benchmarks/bench_navigation.py [--seconds 600] [--rate 400] [--repeat 5]
 
 The baseline is fixturegen/navigation.py of commit BEFORE (its per-sample Python loop over floats,
 calling earth.normal_gravity and earth.radii_of_curvature each step), read with `git show` and run in
