@@ -40,7 +40,12 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+# As `fixturegen` itself does (cli._one_blas_thread), before numpy is imported: the in-process runs of
+# cli.main below would otherwise spin OpenBLAS threads on the one pinned core.
+for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
