@@ -27,7 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fixturegen.recording import read_recording, write_recording  # noqa: E402
+from fixturegen.calibration.recording import read_recording, write_recording  # noqa: E402
 
 COLUMNS = ["time_s", "test_id", "acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z", "tilt_rad", "index_rad"]
 

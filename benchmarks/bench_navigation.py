@@ -24,9 +24,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fixturegen import navigation_loop  # noqa: E402
+from fixturegen.navigation import loop as navigation_loop  # noqa: E402
 from fixturegen.attitude import dcm_from_euler  # noqa: E402
-from fixturegen.navigation import InitialState, navigate  # noqa: E402
+from fixturegen.navigation.strapdown import InitialState, navigate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "63bfc24"  # the last commit with the interpreted navigation loop
@@ -86,7 +86,7 @@ def main() -> None:
     print(f"  first compiled call (compile or cache load)  {first:8.3f} s")
     print(f"  navigate, compiled loop                      {compiled:8.3f} s  ({compiled / n * 1e9:6.0f} ns/sample)")
     print(f"  navigate of {BEFORE} (interpreted loop)     {before:8.3f} s  ({before / n * 1e9:6.0f} ns/sample)")
-    print(f"  navigation_loop.integrate.py_func           {interpreted:8.3f} s  ({interpreted / n * 1e9:6.0f} ns/sample)")
+    print(f"  navigation.loop.integrate.py_func           {interpreted:8.3f} s  ({interpreted / n * 1e9:6.0f} ns/sample)")
     print(f"  speed-up over {BEFORE}: {before / compiled:.1f}x; largest velocity difference {difference:.1e} m/s")
 
 

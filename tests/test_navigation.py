@@ -311,9 +311,9 @@ def test_sculling_correction_removes_the_sculling_error():
 
 
 def test_compiled_loop_is_the_interpreted_loop(monkeypatch):
-    """numba compiles navigation_loop.integrate without fastmath: on a moving, free-vertical record the
+    """numba compiles navigation.loop.integrate without fastmath: on a moving, free-vertical record the
     compiled navigator agrees with the same loop run by Python to rounding (1e-12 relative)."""
-    from fixturegen import navigation_loop
+    from fixturegen.navigation import loop as navigation_loop
 
     rng = np.random.default_rng(7)
     n = 2000

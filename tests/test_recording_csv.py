@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fixturegen.errors import FixtureError
-from fixturegen.recording import read_recording, write_recording
+from fixturegen.calibration.recording import read_recording, write_recording
 
 HEADER = "time_s,test_id,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z"
 SPELLINGS = [" 0.5", "0.5 ", "+1.5", "1.", ".5", "1E5", "-2.5e-3", "-0.0", "5e-324", "1.7976931348623157e308",

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from fixturegen.chain import Rotation, SimpleChain
-from fixturegen.symbols import INDEX, TILT
-from fixturegen.verify import DIGITS, FLOAT_TOLERANCE, TOLERANCE, _check_matrices, _Evaluator, _Points, float_points
+from fixturegen.derivation.chain import SimpleChain
+from fixturegen.model.rotation import Rotation
+from fixturegen.model.symbols import INDEX, TILT
+from fixturegen.derivation.verify import DIGITS, FLOAT_TOLERANCE, TOLERANCE, _check_matrices, _Evaluator, _Points, float_points
 
 ALPHA = sp.Symbol("alpha", real=True)
 SYMBOLS = [TILT, INDEX, ALPHA]

@@ -25,7 +25,7 @@ The vertical channel of a free inertial navigator is unstable: a height error ``
 initial value and the down velocity at zero; ``hold_height=False`` integrates the free vertical channel.
 
 The corrections of all samples are formed here with numpy; the per-sample update, which depends on the
-previous state, is the numba-compiled loop of ``fixturegen.navigation_loop``.
+previous state, is the numba-compiled loop of ``fixturegen.navigation.loop``.
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ def navigate(initial: InitialState, gyro: np.ndarray, accel: np.ndarray, dt: flo
     q0, q1, q2, q3 = (float(x) for x in initial.quaternion())
     anomaly = 0.0 if gravity is None else float(gravity) - float(earth.normal_gravity(lat0, h0))
 
-    from fixturegen.navigation_loop import integrate  # numba: imported only when something navigates
+    from fixturegen.navigation.loop import integrate  # numba: imported only when something navigates
 
     table = integrate(np.ascontiguousarray(body_steps), np.ascontiguousarray(dv_body), np.ascontiguousarray(dv),
                       np.array([lat0, h0]), np.array([dlat, dlon, dh, vn, ve, vd, q0, q1, q2, q3]), float(dt),
