@@ -71,6 +71,7 @@ class _Evaluator:
         self.symbols = list(symbols)
         self._cache: dict[int, Callable] = {}
         self._trig_point, self._trig = None, {}
+        self._angles: dict = {}  # float64 values of rotation angles at the current points (prepare_angles)
 
     def compile(self, expr) -> Callable:
         key = id(expr)
@@ -133,7 +134,7 @@ class _Evaluator:
         n = len(columns[0])
         result = np.tile(np.eye(3), (n, 1, 1))
         for rotation in chain:
-            if rotation.angle not in getattr(self, "_angles", {}):
+            if rotation.angle not in self._angles:
                 self.prepare_angles([chain], columns)
             angle = self._angles[rotation.angle]
             result = rotate_rows(rotation.axis, np.cos(angle), np.sin(angle), result)
@@ -158,7 +159,8 @@ def _det(m):
 
 
 def float_points(symbols: Sequence[sp.Symbol], ranges: dict, count: int, seed: int = SEED) -> list[np.ndarray]:
-    """Reproducible random inputs in float64, one array per symbol, drawn as `random_points` draws them."""
+    """Reproducible random inputs in float64, one array per symbol, uniform over the ranges `random_points`
+    uses (its own generator: the first points are not `random_points`' ones)."""
     draws = np.random.default_rng(seed).random((count, len(symbols)))
     columns = []
     for k, symbol in enumerate(symbols):
