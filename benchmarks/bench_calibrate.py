@@ -54,6 +54,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import calibrator_driver as driver  # noqa: E402
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, regressors, stacked_lstsq  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
+from fixturegen.derivation.derive import derive_mounting  # noqa: E402
 from fixturegen.model.plan import load_plan  # noqa: E402
 from fixturegen.calibration.recording import read_recording, write_recording  # noqa: E402
 from fixturegen.calibration.segments import reference_models, segments  # noqa: E402
