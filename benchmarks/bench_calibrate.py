@@ -10,7 +10,7 @@ The plan's calibrator is rendered exactly as `fixturegen generate` renders the s
 The baseline is the naive numpy script a competent engineer would write (NAIVE_SCRIPT below): np.load,
 per-test means of the sensor columns over each test's window, and a weighted `lstsq` of the means on
 the tests' mean regressors, which it is given as a table (what it would hard-code or compute once).
-Stacking every sample into one `lstsq` (calibrate.stacked_lstsq) is kept only as an accuracy check.
+Stacking every sample into one `lstsq` (tests/oracles.py) is kept only as an accuracy check.
 
 CPU time (time.process_time in this process; os.wait4 for child processes), medians over `--repeat`
 runs, pinned to one core (`--cpu`, default the last allowed):
@@ -52,7 +52,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import calibrator_driver as driver  # noqa: E402
-from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, regressors, stacked_lstsq  # noqa: E402
+from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, regressors  # noqa: E402
+from oracles import stacked_lstsq  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
 from fixturegen.derivation.derive import derive_mounting  # noqa: E402
 from fixturegen.model.plan import load_plan  # noqa: E402

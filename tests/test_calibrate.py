@@ -5,8 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from oracles import stacked_lstsq
 from fixturegen.calibration.estimator import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
-                                  parameter_vector, regressors, solve, stacked_lstsq)
+                                  parameter_vector, regressors, solve)
 
 from .synthetic import (INDUSTRIAL_NOISE, PlannedTest, StatisticsSimulator, plan_for, simulate_segments,
                         station_functions, typical_truth)

@@ -4,8 +4,9 @@ refusal of coefficients a plan cannot determine."""
 import numpy as np
 import pytest
 
+from oracles import stacked_lstsq
 from fixturegen.calibration.estimator import (TRIADS, CalibrationError, CalibrationModel, accumulate, calibrate,
-                                  parameter_vector, solve, stacked_lstsq, undetermined)
+                                  parameter_vector, solve, undetermined)
 from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
 
 from .synthetic import (INDUSTRIAL_NOISE, PlannedTest, StatisticsSimulator, plan_for, simulate_segments,
