@@ -17,10 +17,8 @@ from __future__ import annotations
 
 import argparse
 import io
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,17 +26,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fixturegen.calibration.recording import read_recording, write_recording  # noqa: E402
+from timing import cpu_median  # noqa: E402
 
 COLUMNS = ["time_s", "test_id", "acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z", "tilt_rad", "index_rad"]
-
-
-def cpu_median(function, repeat: int):
-    times, value = [], None
-    for _ in range(repeat):
-        start = time.process_time()
-        value = function()
-        times.append(time.process_time() - start)
-    return statistics.median(times), value
 
 
 def repr_csv_text(columns: dict[str, np.ndarray]) -> str:

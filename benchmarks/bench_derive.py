@@ -41,6 +41,7 @@ from fixturegen.derivation.chain import Rotation, elementary, simplify_chain  # 
 from fixturegen.derivation.derive import derive  # noqa: E402
 from fixturegen.model.documents import find_stations, load  # noqa: E402
 from fixturegen.derivation.verify import verify  # noqa: E402
+from timing import timed  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 NOMINALS_DEG = [45, 90, -30, 60, 90, 15, -45, 120, 90, 30, -60, 75]
@@ -159,17 +160,6 @@ def synthetic_station_files(n: int, folder: Path) -> Path:
                        f"fixture: chain{n}.yaml\nsite: {{name: lab, latitude: 35.7 deg, height: 1200 m}}\n"
                        "azimuth: {value: 12.5 deg, sigma: 5 arcsec}\n")
     return station
-
-
-def timed(func, repeat: int) -> tuple[float, float]:
-    """(median wall, median CPU) seconds of `repeat` runs."""
-    walls, cpus = [], []
-    for _ in range(repeat):
-        wall, cpu = time.perf_counter(), time.process_time()
-        func()
-        walls.append(time.perf_counter() - wall)
-        cpus.append(time.process_time() - cpu)
-    return statistics.median(walls), statistics.median(cpus)
 
 
 def _eval_inputs(sd):

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fixturegen.calibration.importer import import_log  # noqa: E402
+from timing import timed  # noqa: E402
 
 MAP = """kind: columns
 name: bench
@@ -65,16 +65,6 @@ def baseline(directory: Path, out: Path) -> None:
         np.savez(handle, **arrays)
 
 
-def measure(function, repeat: int) -> tuple[float, float]:
-    wall, cpu = [], []
-    for _ in range(repeat):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        function()
-        wall.append(time.perf_counter() - start)
-        cpu.append(time.process_time() - start_cpu)
-    return float(np.median(wall)), float(np.median(cpu))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=1_000_000)
@@ -84,8 +74,8 @@ def main() -> None:
         directory = Path(name)
         write_log(directory, args.rows)
         ours, theirs = directory / "ours.npz", directory / "baseline.npz"
-        fixturegen = measure(lambda: import_log(directory / "log.csv", directory / "columns.yaml", ours), args.repeat)
-        reference = measure(lambda: baseline(directory, theirs), args.repeat)
+        fixturegen = timed(lambda: import_log(directory / "log.csv", directory / "columns.yaml", ours), args.repeat)
+        reference = timed(lambda: baseline(directory, theirs), args.repeat)
         a, b = np.load(ours), np.load(theirs)
         for key in b.files:
             np.testing.assert_allclose(a[key], b[key], rtol=1e-15, atol=0, err_msg=key)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import statistics
 import subprocess
 import sys
 import time
@@ -27,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fixturegen.navigation import loop as navigation_loop  # noqa: E402
 from fixturegen.attitude import dcm_from_euler  # noqa: E402
 from fixturegen.navigation.strapdown import InitialState, navigate  # noqa: E402
+from timing import cpu_median  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "63bfc24"  # the last commit with the interpreted navigation loop
@@ -41,15 +41,6 @@ def navigate_before():
     sys.modules[spec.name] = module  # dataclasses look their module up
     exec(compile(source, f"{BEFORE}:fixturegen/navigation.py", "exec"), module.__dict__)
     return module.navigate
-
-
-def cpu_median(function, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.process_time()
-        function()
-        times.append(time.process_time() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -71,14 +62,14 @@ def main() -> None:
     start = time.process_time()
     compiled_result = run()
     first = time.process_time() - start
-    compiled = cpu_median(run, args.repeat)
+    compiled, _ = cpu_median(run, args.repeat)
     old = navigate_before()
-    before = cpu_median(lambda: run(old), max(1, args.repeat // 2))
+    before, _ = cpu_median(lambda: run(old), max(1, args.repeat // 2))
     before_result = run(old)
     loop = navigation_loop.integrate
     navigation_loop.integrate = loop.py_func
     try:
-        interpreted = cpu_median(run, 1)
+        interpreted, _ = cpu_median(run, 1)
     finally:
         navigation_loop.integrate = loop
     difference = np.max(np.abs(compiled_result.v_ned - before_result.v_ned))

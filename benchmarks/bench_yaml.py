@@ -13,10 +13,8 @@
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from ruamel.yaml import YAML
@@ -25,19 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from fixturegen.model.bounded_yaml import MAX_NODES, MAX_YAML_BYTES, read_yaml  # noqa: E402
 from fixturegen.errors import FixtureError  # noqa: E402
+from timing import timed  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def timed(function, repeat: int) -> tuple[float, float]:
-    """Median wall and CPU seconds of `function()` over `repeat` runs."""
-    walls, cpus = [], []
-    for _ in range(repeat):
-        wall, cpu = time.perf_counter(), time.process_time()
-        function()
-        walls.append(time.perf_counter() - wall)
-        cpus.append(time.process_time() - cpu)
-    return statistics.median(walls), statistics.median(cpus)
 
 
 def baseline(path: Path):

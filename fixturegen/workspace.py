@@ -44,10 +44,6 @@ class Workspace:
     fixtures: Path
     generated: Path
 
-    @property
-    def config(self) -> Path:
-        return self.root / FILENAME
-
     def documents(self, *kinds: str) -> list[Path]:
         """YAML files below the fixtures folder whose `kind:` is one of `kinds`, sorted by path."""
         return documents_below(self.fixtures, kinds)
@@ -158,14 +154,12 @@ def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
     """Write a new workspace into `target` (absent or an empty folder): fixturegen.toml, the example
     files under fixtures/, a README on what to edit first and a CI example. Returns the files written.
 
-    Written into a temporary folder beside `target` and renamed into place: an error leaves nothing."""
-    import os
-    import shutil
-    import tempfile
-
+    Written through atomic.replace_folder (a private temporary folder, renamed into place): an error
+    leaves nothing."""
     import jinja2
 
     from . import __version__, resources
+    from .atomic import replace_folder
 
     target = Path(target)
     if example not in EXAMPLE_CHOICES:
@@ -174,36 +168,22 @@ def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
     if target.exists() and (not target.is_dir() or any(target.iterdir())):
         raise FixtureError(Location(str(target)), "exists and is not an empty folder; fixturegen init writes "
                            "only into a new or empty folder", "give a new folder name")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.init-", dir=target.parent))
-    try:
-        files = {"fixturegen.toml": TEMPLATE}
-        for relative in example_files(example):
-            files[f"fixtures/{relative}"] = (resources.examples_dir() / relative).read_text(encoding="utf-8")
-        environment = jinja2.Environment(loader=jinja2.FileSystemLoader(str(resources.templates_dir() / "workspace")),
-                                         keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
-        context = {"version": __version__, "examples": list(EXAMPLES) if example == "all" else [example]}
-        for name, template in (("README.md", "README.md.j2"), ("ci/fixturegen-check.sh", "ci.sh.j2"),
-                               (".github/workflows/fixturegen.yml", "github-workflow.yml.j2")):
-            files[name] = environment.get_template(template).render(**context)
+    files = {"fixturegen.toml": TEMPLATE}
+    for relative in example_files(example):
+        files[f"fixtures/{relative}"] = (resources.examples_dir() / relative).read_text(encoding="utf-8")
+    environment = jinja2.Environment(loader=jinja2.FileSystemLoader(str(resources.templates_dir() / "workspace")),
+                                     keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
+    context = {"version": __version__, "examples": list(EXAMPLES) if example == "all" else [example]}
+    for name, template in (("README.md", "README.md.j2"), ("ci/fixturegen-check.sh", "ci.sh.j2"),
+                           (".github/workflows/fixturegen.yml", "github-workflow.yml.j2")):
+        files[name] = environment.get_template(template).render(**context)
+
+    def fill(folder: Path) -> None:
         for relative, text in sorted(files.items()):
-            path = staging / relative
+            path = folder / relative
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text, encoding="utf-8")
-        (staging / "ci" / "fixturegen-check.sh").chmod(0o755)
-        os.chmod(staging, 0o777 & ~_umask())
-        if target.exists():
-            target.rmdir()  # empty, checked above
-        staging.rename(target)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+        (folder / "ci" / "fixturegen-check.sh").chmod(0o755)
+
+    replace_folder(target, fill, option="DIR")
     return [target / relative for relative in sorted(files)]
-
-
-def _umask() -> int:
-    import os
-
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

@@ -16,7 +16,6 @@ import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
 
 from ..errors import FixtureError, Location
 from .imu_model import ImuModel
@@ -88,10 +87,4 @@ def apply_file(calibration_path: str | Path, recording_path: str | Path, out_pat
     return applied
 
 
-def static_means(recording: Recording) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """Mean (f, w) of every test of a recording, by test id (a quick look at calibrated statics)."""
-    return {tid: (recording.acc[rows].mean(axis=0), recording.gyr[rows].mean(axis=0))
-            for tid in recording.test_ids for rows in [recording.rows_of(tid)]}
-
-
-__all__ = ["Calibration", "apply_calibration", "apply_file", "load_calibration", "static_means"]
+__all__ = ["Calibration", "apply_calibration", "apply_file", "load_calibration"]

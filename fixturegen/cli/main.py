@@ -242,6 +242,8 @@ def _one_blas_thread() -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from ..workspace import EXAMPLE_CHOICES  # light: no heavy library (tests/test_startup.py)
+
     parser = argparse.ArgumentParser(prog="fixturegen", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fixturegen {__version__}")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error (exit 3)")
@@ -251,7 +253,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("init", help="write a new workspace: fixturegen.toml, example fixtures, README, CI example")
     p.add_argument("dir", type=Path, metavar="DIR", help="a new or empty folder")
-    p.add_argument("--example", choices=["flat", "special45", "flat_nonorthogonal", "all"], default="all",
+    p.add_argument("--example", choices=EXAMPLE_CHOICES, default="all",
                    help="which shipped example station(s) to start from (default all)")
     p.set_defaults(func=cmd_init)
 

@@ -97,7 +97,6 @@ def compare(derivation, matrix_file: Path, points: int = 100) -> Comparison:
     symbols = station.symbols() if station else {**fixture.symbols()}
     matrices = derivation.matrices()
     typed = load_typed_matrix(matrix_file, symbols, STATION_MATRICES if station else FIXTURE_MATRICES)
-    fd = derivation.fixture if station else derivation
     inputs = [s for s in symbols.values()]
     with mpmath.workdps(DIGITS):
         evaluator = _Evaluator(inputs)

@@ -27,6 +27,7 @@ from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScalarString
 
 from .. import earth, resources
+from ..workspace import documents_below, relative
 from .bounded_yaml import read_yaml
 from .rotation import Rotation
 from ..errors import FixtureError, Location
@@ -617,10 +618,7 @@ def _load(path: Path, referenced_from: Location | None, stack: tuple[Path, ...])
 
 def _display(path: Path) -> Path:
     """The path as the user would type it: relative to the working directory when inside it."""
-    try:
-        return Path(path).resolve().relative_to(Path.cwd())
-    except ValueError:
-        return Path(path)
+    return relative(path)
 
 
 def load(path: str | Path) -> Document:
@@ -637,6 +635,4 @@ def load_station(path: str | Path) -> Station:
 
 def find_stations(root: str | Path) -> list[Path]:
     """Every station file below `root`, sorted by path so that runs are deterministic."""
-    from ..workspace import documents_below
-
     return documents_below(Path(root), ("station",))
