@@ -215,6 +215,9 @@ def main() -> None:
         cli_command = [sys.executable, "-m", "fixturegen.cli", "calibrate", str(plan_path), str(npz),
                        "--out", str(tmp / "process_out"), "--K2", "--G"]
         naive_command = [sys.executable, str(naive_py), str(npz), str(table), str(tmp / "naive_theta.npz")]
+        # The first calibrate of a plan compiles it (YAML, sympy, derivation: calibration/compiled.py) and
+        # caches the result; every later one, as an engineer runs them recording after recording, reuses it.
+        t_cli_first = child_cpu(cli_command)
         process_cpu = {"cli": [], "naive": []}
         for _ in range(args.repeat):  # interleaved, so that load on the machine hits both alike
             process_cpu["cli"].append(child_cpu(cli_command))
@@ -251,6 +254,7 @@ def main() -> None:
     print(f"{'  fixturegen calibrate (default outputs)':44s} {t_cli_process:8.3f}  {t_cli_process / t_naive_process:6.2f}x"
           f"  (target <= 2.5x: {'met' if t_cli_process <= 2.5 * t_naive_process else 'NOT met'})")
     print(f"{'  python naive.py (np.load, means, lstsq)':44s} {t_naive_process:8.3f}  {1.0:6.2f}x")
+    print(f"{'  first calibrate of the plan (compiles it)':44s} {t_cli_first:8.3f}  {t_cli_first / t_naive_process:6.2f}x")
     print(f"\n{'end to end from NPZ, in this process':44s} {'CPU s':>8s}  this / naive")
     print(f"{'  fixturegen calibrate CLI, all of it':44s} {t_cli:8.3f}  {t_cli / t_naive:6.2f}x")
     print(f"{'  ... without report writing':44s} {t_cli - t_report:8.3f}  {(t_cli - t_report) / t_naive:6.2f}x")
@@ -295,6 +299,8 @@ def main() -> None:
 def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float, dict[str, float]]:
     """Median CPU time of `fixturegen calibrate` (cli.main, this process) and of its parts."""
     from fixturegen.calibration import estimator as calibrate_module
+    from fixturegen.calibration import compiled as compiled_module
+    from fixturegen.calibration import run as run_module
     from fixturegen import cli
     from fixturegen.calibration import observability as identifiability
     from fixturegen.model import plan as plan_module
@@ -302,11 +308,13 @@ def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float,
     from fixturegen.calibration import report
     from fixturegen.calibration import segments as segments_module
 
-    wrapped = {"load_plan (YAML)": (plan_module, "load_plan"), "read_recording": (recording_module, "read_recording"),
+    wrapped = {"load_plan (YAML; not called once compiled)": (plan_module, "load_plan"),
+               "compiled plan (cached)": (compiled_module, "load_plan_for_calibration"),
+               "read_recording": (recording_module, "read_recording"),
                "segments (both variants)": (segments_module, "segments"),
                "calibrate (both variants)": (calibrate_module, "calibrate"),
                "identifiability": (identifiability, "analyse"),
-               "file hashes (SHA-256 of plan, recording)": (report, "file_hash"),
+               "file hashes (SHA-256 of plan, recording)": (run_module, "file_hash"),
                "report": (report, "write_report"), "calibration.json": (report, "write_calibration_json")}
     spent: dict[str, float] = {}
     originals = {name: getattr(module, attribute) for name, (module, attribute) in wrapped.items()}

@@ -97,9 +97,11 @@ def calibrate(plan, recording, model=None, compensation: bool = True, estimate_d
     """Estimate the INS error model from a recording of `plan`: a CalibrationRun with `.result`
     (coefficients, sigmas, residuals), `.comparison` (the other compensation variant),
     `.identifiability` and `.joint`. `model` is a CalibrationModel (default: full K, no K2, no G)."""
+    from .calibration.compiled import load_plan_for_calibration
     from .calibration.run import calibrate_plan
 
-    plan = load_plan(plan) if isinstance(plan, (str, Path)) else plan
+    if isinstance(plan, (str, Path)):  # the joint estimate needs the derivation; the rest runs compiled
+        plan = load_plan(plan) if estimate_deviations else load_plan_for_calibration(plan)
     recording = read_recording(recording, plan) if isinstance(recording, (str, Path)) else recording
     return calibrate_plan(plan, recording, model, compensation, estimate_deviations)
 

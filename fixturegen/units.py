@@ -1,39 +1,41 @@
 """Units of the quantities people type into files, with exact conversion factors to SI.
 
 Angles are converted with exact rational multiples of pi so that `45 deg` is exactly pi/4 in the
-derivation; numeric code uses the float of the same factor.
+derivation (model.expr makes the sympy numbers); numeric code uses the float of the same factor.
 """
 
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
-import sympy as sp
-
-#: Angle units accepted in files (conventions.md, "Units"): factor to radians, exact.
-ANGLE_UNITS: dict[str, sp.Expr] = {
-    "deg": sp.pi / 180,
-    "arcmin": sp.pi / (180 * 60),
-    "arcsec": sp.pi / (180 * 3600),
-    "rad": sp.Integer(1),
-    "mrad": sp.Rational(1, 1000),
-    "urad": sp.Rational(1, 1000000),
+#: Angle units accepted in files (conventions.md, "Units"): exact factor to radians, as
+#: (rational, power of pi); model.expr turns them into sympy numbers. Kept free of sympy so that
+#: commands which need only floats (calibrate, apply) do not import it.
+ANGLE_FACTORS: dict[str, tuple[Fraction, int]] = {
+    "deg": (Fraction(1, 180), 1),
+    "arcmin": (Fraction(1, 180 * 60), 1),
+    "arcsec": (Fraction(1, 180 * 3600), 1),
+    "rad": (Fraction(1), 0),
+    "mrad": (Fraction(1, 1000), 0),
+    "urad": (Fraction(1, 1000000), 0),
 }
 
 #: Signs that stand for angle units, as engineers write them: 90°, 89°59'30" (also with primes).
 ANGLE_UNIT_SIGNS: dict[str, str] = {"°": "deg", "'": "arcmin", "\u2032": "arcmin", '"': "arcsec", "\u2033": "arcsec"}
 
-#: Length units (site height).
-LENGTH_UNITS: dict[str, sp.Expr] = {"m": sp.Integer(1), "km": sp.Integer(1000), "ft": sp.Rational(3048, 10000)}
+#: Length units (site height), exact factor to metres.
+LENGTH_FACTORS: dict[str, tuple[Fraction, int]] = {"m": (Fraction(1), 0), "km": (Fraction(1000), 0),
+                                                   "ft": (Fraction(3048, 10000), 0)}
 
-#: Acceleration units (measured local gravity).
-ACCELERATION_UNITS: dict[str, sp.Expr] = {"m/s^2": sp.Integer(1), "m/s2": sp.Integer(1), "mgal": sp.Rational(1, 100000),
-                                          "gal": sp.Rational(1, 100)}
+#: Acceleration units (measured local gravity), exact factor to m/s^2.
+ACCELERATION_FACTORS: dict[str, tuple[Fraction, int]] = {
+    "m/s^2": (Fraction(1), 0), "m/s2": (Fraction(1), 0), "mgal": (Fraction(1, 100000), 0), "gal": (Fraction(1, 100), 0)}
 
-UNIT_KINDS: dict[str, dict[str, sp.Expr]] = {
-    "angle": ANGLE_UNITS,
-    "length": LENGTH_UNITS,
-    "acceleration": ACCELERATION_UNITS,
+UNIT_KINDS: dict[str, dict[str, tuple[Fraction, int]]] = {
+    "angle": ANGLE_FACTORS,
+    "length": LENGTH_FACTORS,
+    "acceleration": ACCELERATION_FACTORS,
 }
 
 DEG = math.pi / 180.0

@@ -215,9 +215,18 @@ def test_calibration_json_carries_provenance_and_validates(tmp_path, capsys, sma
     assert set(schema["required"]) <= set(a)
     import jsonschema
 
+    # The writer's check (fastjsonschema) and the reader's (jsonschema, apply.load_calibration) agree.
+    reader = jsonschema.Draft202012Validator(schema)
+    assert reader.is_valid(a) and reader.is_valid(b)
+    validate_calibration(b)
+    gyro = a["gyroscope"]
     for broken in ({**a, "created": "yesterday"}, {k: v for k, v in a.items() if k != "device_id"},
-                   {**a, "accelerometer": {**a["accelerometer"], "bias": [1.0, 2.0]}}):
-        with pytest.raises(jsonschema.ValidationError):
+                   {**a, "accelerometer": {**a["accelerometer"], "bias": [1.0, 2.0]}},
+                   {**a, "accelerometer": {**a["accelerometer"], "bias": [1.0, 2.0, "3"]}},
+                   {**a, "gyroscope": {**gyro, "K": gyro["K"][:2]}}, {**a, "schema": "fixturegen.calibration/2"},
+                   {**a, "hashes": {**a["hashes"], "plan": "abc"}}, {**a, "device_id": 42}, [a]):
+        assert not reader.is_valid(broken)
+        with pytest.raises(ValueError):
             validate_calibration(broken)
     report = (tmp_path / "a" / "report.md").read_text()
     assert "Model: accelerometer: bias + full 9-term K (scale factors and misalignments); gyroscope: bias" in report

@@ -25,18 +25,22 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from types import ModuleType
-from typing import Callable, Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
-import sympy as sp
 
 from ..atomic import atomic_write
-from ..derivation.derive import StationDerivation
 from ..errors import FixtureError, Location
+from .numpy_function import NumpyFunction
+
+if TYPE_CHECKING:
+    from ..derivation.derive import StationDerivation
 
 #: Outputs of the lambdified function, in order, with their shapes.
 _OUTPUTS = (("f_B", (3,)), ("w_B", (3,)), ("rate_tilt", (3,)), ("rate_index", (3,)), ("C_N_X", (3, 3)))
 _MODULES: dict[str, ModuleType] = {}
+#: (source, file name) of each compiled module, by key: what a pickled ReferenceModel carries.
+_SOURCES: dict[str, tuple[str, str]] = {}
 
 
 def cache_dir() -> Path:
@@ -75,18 +79,26 @@ def generated_module(derivation: StationDerivation) -> ModuleType:
     key = freshness_hash(derivation)
     if key not in _MODULES:
         source, filename = _module_source(derivation, key)
-        module = ModuleType(f"fixturegen_numpy_{derivation.station.name}_{key[:12]}")
-        module.__file__ = filename
-        exec(compile(source, filename, "exec"), module.__dict__)  # our own rendered code, keyed by hash
+        module = _compiled_module(key, source, filename, derivation.station.name)
         names = tuple(s.name for s in derivation.deviation_symbols)
         if tuple(module.DEVIATIONS) != names:
+            del _MODULES[key]
             raise FixtureError(Location(filename), f"numpy functions with deviations {module.DEVIATIONS} differ "
                                f"from the station's {names}", f"remove the cache folder {cache_dir()}")
-        _MODULES[key] = module
     return _MODULES[key]
 
 
-def _lambdified(derivation: StationDerivation) -> Callable[..., list]:
+def _compiled_module(key: str, source: str, filename: str, station: str) -> ModuleType:
+    """The module of `source` (rendered numpy functions, keyed by freshness hash), compiled once per process."""
+    if key not in _MODULES:
+        module = ModuleType(f"fixturegen_numpy_{station}_{key[:12]}")
+        module.__file__ = filename
+        exec(compile(source, filename, "exec"), module.__dict__)  # our own rendered code, keyed by hash
+        _MODULES[key], _SOURCES[key] = module, (source, filename)
+    return _MODULES[key]
+
+
+def _lambdified(derivation: StationDerivation) -> NumpyFunction:
     """numpy function of (tilt, index, A, lat, g, *deviations) returning the 21 output elements, by sympy's
     lambdify: the reference the generated functions are tested against, and what a mounting on a fixture
     other than the station's own uses (no code is generated for it). Compiled once per derivation and
@@ -96,7 +108,7 @@ def _lambdified(derivation: StationDerivation) -> Callable[..., list]:
     if cached is None:
         exprs = (list(derivation.f_B) + list(derivation.w_B) + list(derivation.rate_axes["tilt"])
                  + list(derivation.rate_axes["index"]) + list(derivation.C_N_X))
-        cached = sp.lambdify(derivation.inputs, exprs, modules="numpy", cse=True)
+        cached = NumpyFunction.lambdify(derivation.inputs, exprs)
         derivation.__dict__["_reference_function"] = cached
     return cached
 
@@ -113,7 +125,7 @@ def _deviation_values(derivation: StationDerivation, deviations: Mapping | None)
     measured = {d.name: float(d.value) for d in derivation.station.deviations}
     if deviations is None:
         return [measured[s.name] for s in derivation.deviation_symbols]
-    by_name = {(k.name if isinstance(k, sp.Symbol) else str(k)): float(v) for k, v in deviations.items()}
+    by_name = {getattr(k, "name", None) or str(k): float(v) for k, v in deviations.items()}  # names or symbols
     unknown = sorted(set(by_name) - set(measured))
     if unknown:
         raise KeyError(f"fixture {derivation.station.fixture.name!r} has no deviation(s) {', '.join(unknown)}; "
@@ -143,6 +155,22 @@ class ReferenceModel:
         self.functions = functions
         self._module = generated_module(station_derivation) if functions == "generated" else None
         self._function = _lambdified(station_derivation) if functions == "lambdify" else None
+        self._module_key = next((k for k, m in _MODULES.items() if m is self._module), None)
+        self.station_name = station_derivation.station.name
+
+    def __getstate__(self) -> dict:
+        """Everything but the derivation (sympy) and the compiled module, which travels as its source: a
+        ReferenceModel pickles and loads without sympy (calibration/compiled.py)."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("derivation", "_module")}
+        if self._module is not None:
+            state["_module_source"] = (*_SOURCES[self._module_key], self.station_name)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        source = state.pop("_module_source", None)
+        self.__dict__.update(state, derivation=None, _module=None)
+        if source is not None:
+            self._module = _compiled_module(self._module_key, *source)
 
     def _evaluate(self, tilt, index, parts=("reference", "rate_axes", "dcm")) -> dict[str, np.ndarray]:
         tilt = np.atleast_1d(np.asarray(tilt, dtype=float))

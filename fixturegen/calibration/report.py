@@ -29,6 +29,7 @@ file directly.
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,7 @@ import numpy as np
 from ..atomic import atomic_write
 from .estimator import AXES, NOISY_TEST_FACTOR, TRIADS, CalibrationResult
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
-from ..model.documents import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
+from ..hashing import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
 from ..units import ARCSEC
 
 SCHEMA = "fixturegen.calibration/1"
@@ -131,11 +132,19 @@ def calibration_schema() -> dict:
     return json.loads((resources.schema_dir() / "calibration.json").read_text(encoding="utf-8"))
 
 
-def validate_calibration(document: dict) -> None:
-    """Raise jsonschema.ValidationError when `document` is not a calibration.json of this schema."""
-    import jsonschema
+@lru_cache(maxsize=1)
+def _calibration_validator():
+    import fastjsonschema
 
-    jsonschema.Draft202012Validator(calibration_schema()).validate(document)
+    return fastjsonschema.compile(calibration_schema())
+
+
+def validate_calibration(document: dict) -> None:
+    """Raise fastjsonschema.JsonSchemaValueException (a ValueError) when `document` is not a calibration.json
+    of this schema. Every written file is checked; fastjsonschema compiles the schema to Python in 10 ms,
+    where jsonschema's import and set-up take 50 ms of calibrate's time. Reading (apply.load_calibration) uses
+    jsonschema, for its messages with the field's path; tests/test_workspace.py checks that both agree."""
+    _calibration_validator()(document)
 
 
 # --- engineering units ---------------------------------------------------------------------------

@@ -18,7 +18,7 @@ import numpy as np
 from ..atomic import replace_folder
 from .estimator import CalibrationError, CalibrationModel, CalibrationResult, NoiseDensities, calibrate
 from ..errors import FixtureError, Location
-from ..model.documents import file_hash
+from ..hashing import file_hash
 from ..model.plan import Plan
 from .recording import Recording
 

@@ -24,7 +24,6 @@ from ..quadrature import GL_NODES, GL_WEIGHTS
 from ..model.plan import DEFAULT_MOUNTING, Plan, TestSpec
 from .recording import Recording
 from .reference import ReferenceModel
-from ..derivation.derive import derive_mounting
 
 #: Encoder travel over whole turns may differ from the plan's by this much before it is an error.
 TURN_TOLERANCE_RAD = math.radians(0.5)
@@ -65,9 +64,15 @@ def reference_models(plan: Plan, deviations: str = "measured") -> dict[str, Refe
     `deviations="measured"`: each mounting's declared values (compensated calibration);
     `"zero"`: all deviations zero (no compensation). Mounting rotations are part of the test's
     design and always applied. For the true values of a simulation see simulate.true_reference_models.
+    A compiled plan (calibration/compiled.py) brings both sets with it.
     """
     if deviations not in ("measured", "zero"):
         raise ValueError(f"deviations must be 'measured' or 'zero', got {deviations!r}")
+    compiled = plan.__dict__.get("_compiled")
+    if compiled is not None:
+        return dict(compiled.reference_models[deviations])
+    from ..derivation.derive import derive_mounting
+
     models = {}
     for name, mounting in plan.mountings.items():
         values = mounting.deviations if deviations == "measured" else {}

@@ -110,13 +110,15 @@ def cmd_simulate(args) -> int:
 
 def cmd_calibrate(args) -> int:
     """Calibrate from a plan and a recording (fixturegen.calibration.run.calibrate_plan)."""
+    from ..calibration.compiled import load_plan_for_calibration
     from ..calibration.estimator import CalibrationModel
     from ..calibration.run import calibrate_plan, write_outputs
     from ..model.plan import load_plan
     from ..calibration.recording import missing_tests_note, read_recording
     from ..calibration.report import summary_text
 
-    plan = load_plan(args.plan)
+    # The joint estimate needs the derivation (CasADi references); everything else runs from the compiled plan.
+    plan = load_plan(args.plan) if args.estimate_deviations else load_plan_for_calibration(args.plan)
     recording = read_recording(args.recording, plan=plan, allow_missing_tests=args.allow_missing_tests)
     if recording.missing_tests:
         them = "them" if len(recording.missing_tests) > 1 else "it"

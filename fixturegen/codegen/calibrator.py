@@ -22,7 +22,7 @@ import os
 from pathlib import Path
 
 from ..errors import FixtureError, Location
-from ..model.documents import file_hash
+from ..hashing import file_hash
 from ..model.plan import DEFAULT_MOUNTING, Plan, load_plan
 from ..quadrature import GL_NODES, GL_WEIGHTS
 from .backends.c import provenance

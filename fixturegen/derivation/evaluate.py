@@ -22,8 +22,7 @@ def parse_sets(items: list[str] | None, symbols: dict[str, sp.Symbol], site: boo
     station also a site value (`lat=35.7deg`, `g=9.79 m/s^2`, `height=1200m`). Keys: symbols, or the
     name `height`."""
     from ..model.documents import parse_quantity
-    from ..model.expr import parse_angle
-    from ..units import ACCELERATION_UNITS, LENGTH_UNITS
+    from ..model.expr import ACCELERATION_UNITS, LENGTH_UNITS, parse_angle
 
     values = {}
     valid = list(symbols) + (list(SITE_SETTINGS) if site else [])

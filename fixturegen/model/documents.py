@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import hashlib
 import json
 import math
 import re
@@ -27,13 +26,15 @@ from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScalarString
 
 from .. import earth, resources
+from ..hashing import file_hash, source_hash  # noqa: F401  (file_hash re-exported)
 from ..workspace import documents_below, relative
 from .bounded_yaml import read_yaml
 from .rotation import Rotation
 from ..errors import FixtureError, Location
-from .expr import CONSTANTS, FUNCTIONS, parse_angle, parse_literal, parse_number
+from .expr import (ACCELERATION_UNITS, ANGLE_UNITS, CONSTANTS, FUNCTIONS, LENGTH_UNITS, parse_angle, parse_literal,
+                   parse_number)
 from .symbols import AZIMUTH, INDEX, RESERVED_NAMES, TILT
-from ..units import ACCELERATION_UNITS, ANGLE_UNITS, LENGTH_UNITS, valid_units
+from ..units import valid_units
 
 KINDS = ("turntable", "fixture", "station")
 #: Most rotations in one chain (real fixtures use under ten; derivation time grows with each one).
@@ -176,23 +177,6 @@ class Station(_Measured):
 EARTH_RATE_AZIMUTH_SIGMA = math.pi / 6
 
 Document = Union[Turntable, Fixture, Station]
-
-
-def source_hash(paths) -> str:
-    """SHA-256 over the bytes of the given files, in order (names excluded: machine-independent).
-
-    Read in 1 MiB chunks, so that hashing a large recording does not hold it in memory."""
-    digest = hashlib.sha256()
-    for path in paths:
-        with open(path, "rb") as handle:
-            for chunk in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(chunk)
-    return digest.hexdigest()
-
-
-def file_hash(path: str | Path) -> str:
-    """SHA-256 of one file's bytes (plan and recording hashes in calibration.json and the calibrators)."""
-    return source_hash([path])
 
 
 # --- reading YAML with positions ----------------------------------------------------------------

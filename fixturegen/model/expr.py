@@ -14,7 +14,7 @@ Grammar::
 
 A unit applies to the product or quotient of pure numbers before it (`pi/4 rad`, `1/3 deg`), or to
 the factor before it when an angle precedes (`alpha + 2*30 arcsec`). Units are the names of
-`units.ANGLE_UNITS` or the signs `°`, `'` and `"` (also `′`, `″`); a Unicode minus `−` is a minus.
+`ANGLE_UNITS` (units.ANGLE_FACTORS) or the signs `°`, `'` and `"` (also `′`, `″`); a Unicode minus `−` is a minus.
 Degrees-minutes-seconds are plain numbers with descending units: `89 deg 59 arcmin 30 arcsec`,
 `89°59'30"`; a sign in front applies to the whole angle.
 
@@ -34,7 +34,19 @@ from typing import Callable, Mapping
 import sympy as sp
 
 from ..errors import FixtureError, Location
-from ..units import ANGLE_UNIT_SIGNS, ANGLE_UNITS, valid_units
+from ..units import ACCELERATION_FACTORS, ANGLE_FACTORS, ANGLE_UNIT_SIGNS, LENGTH_FACTORS, valid_units
+
+
+def _exact(factors: dict) -> dict[str, sp.Expr]:
+    """units' exact factors (rational, power of pi) as sympy numbers."""
+    return {name: sp.Rational(rational.numerator, rational.denominator) * sp.pi ** power
+            for name, (rational, power) in factors.items()}
+
+
+#: Exact factors to SI of the units files use: radians, metres, m/s^2.
+ANGLE_UNITS: dict[str, sp.Expr] = _exact(ANGLE_FACTORS)
+LENGTH_UNITS: dict[str, sp.Expr] = _exact(LENGTH_FACTORS)
+ACCELERATION_UNITS: dict[str, sp.Expr] = _exact(ACCELERATION_FACTORS)
 
 ANGLE, NUMBER = 1, 0  # dimensions: an angle, or a pure number
 

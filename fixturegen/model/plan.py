@@ -14,14 +14,19 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..attitude import elementary_numeric
 from ..errors import FixtureError, Location
-from .documents import Fixture, Station, _chain, _reference
-from .rotation import Rotation
-from .yamlio import Node, numeric_angle, quantity, read_document
+
+# The documents, their YAML reader and sympy are imported by the loaders only: a plan's data classes must
+# load without them, for the compiled plans of calibration (calibration/compiled.py, a pickle of these).
+if TYPE_CHECKING:
+    from .documents import Fixture, Station
+    from .rotation import Rotation
+    from .yamlio import Node
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0}
 FREQUENCY_UNITS = {"Hz": 1.0, "kHz": 1e3}
@@ -159,6 +164,78 @@ class Plan:
         return dataclasses.replace(self.station, fixture=mounting.fixture)
 
 
+# --- a plan in floats ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class NumericRotation:
+    """An elementary rotation at a float angle (rad): a mounting's turn in a plan in floats."""
+
+    axis: str
+    angle: float
+
+
+@dataclass(frozen=True)
+class SiteSummary:
+    earth_rate: bool
+
+
+@dataclass(frozen=True)
+class FixtureSummary:
+    name: str
+    path: Path
+
+
+@dataclass(frozen=True)
+class StationSummary:
+    """What calibrating against a plan reads of its station, in floats: the `station` of a plan in floats
+    (`numeric_plan`; calibration/compiled.py keeps such plans between runs). `hash` is the SHA-256 of
+    `sources` when the summary was made; the compiled plan is used only while the files still have it."""
+
+    name: str
+    path: Path
+    sources: tuple[Path, ...]
+    hash: str
+    fixture: FixtureSummary
+    site: SiteSummary
+    azimuth_sigma: float
+    models_earth_rate: bool
+
+    def source_hash(self) -> str:
+        return self.hash
+
+
+def _plain(value):
+    """YAML values (ruamel's scalar and container types) as plain Python ones."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    for kind in (bool, int, float, str):
+        if isinstance(value, kind):
+            return kind(value)
+    return value
+
+
+def numeric_plan(plan: Plan) -> Plan:
+    """The plan with its station and fixtures as summaries (floats and names, no sympy), for calibration:
+    tests, sample rate, mountings' deviations and rotations as they are. A fixture shared by the station and
+    mountings stays one object (calibration tells mountings on the station's own fixture by identity)."""
+    fixtures: dict[int, FixtureSummary] = {}
+
+    def fixture(document) -> FixtureSummary:
+        return fixtures.setdefault(id(document), FixtureSummary(document.name, Path(document.path)))
+
+    station = plan.station
+    summary = StationSummary(station.name, Path(station.path), tuple(Path(p) for p in station.sources),
+                             station.source_hash(), fixture(station.fixture), SiteSummary(bool(station.site.earth_rate)),
+                             float(station.azimuth_sigma), bool(station.models_earth_rate))
+    mountings = {name: dataclasses.replace(
+        m, fixture=fixture(m.fixture), deviations={k: float(v) for k, v in m.deviations.items()},
+        rotation_chain=tuple(NumericRotation(step.axis, float(step.angle)) for step in m.rotation_chain))
+        for name, m in plan.mountings.items()}
+    return dataclasses.replace(plan, station=summary, mountings=mountings, model_options=_plain(plan.model_options))
+
+
 # --- loading -------------------------------------------------------------------------------------
 
 def _positive(node: Node, key: str, value: float, what: str, example: str) -> float:
@@ -169,6 +246,9 @@ def _positive(node: Node, key: str, value: float, what: str, example: str) -> fl
 
 
 def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
+    from .documents import _chain, _reference
+    from .yamlio import numeric_angle
+
     default = Mounting(DEFAULT_MOUNTING, "the station's fixture as measured, INS as designed", station.fixture,
                        {d.name: float(d.value) for d in station.deviations}, ())
     found = {DEFAULT_MOUNTING: default}
@@ -204,6 +284,8 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
 
 
 def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> TestSpec:
+    from .yamlio import numeric_angle, quantity
+
     test_type = item.data["type"]
     test_id = int(item.data["id"])
     allowed = {"static": _STATIC_KEYS, "rate": _RATE_KEYS, "turn": _TURN_KEYS}[test_type]
@@ -281,6 +363,8 @@ def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> Tes
 
 def _turn(item: Node, test_id: int, angle, mounting, description: str, extras: dict) -> TestSpec:
     """A turn test: `axis`, `turns` (whole, signed by their direction) or `angle`, and a nominal `duration`."""
+    from .yamlio import numeric_angle, quantity
+
     for key, hint in (("axis", "'axis: index' or 'axis: tilt'"), ("duration", "the nominal duration, e.g. '20 s'")):
         if key not in item.data:
             raise FixtureError(item.here(), f"turn test {test_id}: missing key {key!r}", hint)
@@ -323,6 +407,9 @@ def _use(item: Node, test_id: int) -> tuple[str, ...]:
 
 def load_plan(path: str | Path) -> Plan:
     """Load and check a plan file. Raises FixtureError (file:line:col) on bad input."""
+    from .documents import _reference
+    from .yamlio import quantity, read_document
+
     root = read_document(path, "plan")
     station = _reference(root, "station", "station", ())
     sample_rate = _positive(root, "sample_rate", quantity(root, "sample_rate", FREQUENCY_UNITS, "sample rate",
@@ -343,5 +430,5 @@ def load_plan(path: str | Path) -> Plan:
                 Path(path), model_options)
 
 
-__all__ = ["Plan", "TestSpec", "Mounting", "load_plan", "DEFAULT_MOUNTING", "TIME_UNITS", "FREQUENCY_UNITS",
+__all__ = ["Plan", "TestSpec", "Mounting", "load_plan", "numeric_plan", "StationSummary", "DEFAULT_MOUNTING", "TIME_UNITS", "FREQUENCY_UNITS",
            "RATE_UNITS"]

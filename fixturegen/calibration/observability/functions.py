@@ -3,15 +3,16 @@ at table angles, their Jacobians, and the rotation helpers the observability arg
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
-import sympy as sp
 
 from ...attitude import vee
-from ...derivation.derive import StationDerivation, derive_mounting
 from ...model.plan import DEFAULT_MOUNTING
-from ...model.symbols import AZIMUTH, G, INDEX, INDEX_RATE, LAT, TILT, TILT_RATE
+from ..numpy_function import NumpyFunction
+
+if TYPE_CHECKING:
+    from ...derivation.derive import StationDerivation
 
 # --- reference functions ---------------------------------------------------------------------------
 
@@ -46,6 +47,10 @@ class StationFunctions(_StationParameters):
     """
 
     def __init__(self, derivation: StationDerivation):
+        import sympy as sp
+
+        from ...model.symbols import AZIMUTH, G, INDEX, INDEX_RATE, LAT, TILT, TILT_RATE
+
         self.derivation = derivation
         nominal = derivation.nominal_values()
         self.parameter_symbols = [*derivation.deviation_symbols, AZIMUTH]
@@ -58,14 +63,25 @@ class StationFunctions(_StationParameters):
                    + INDEX_RATE * derivation.rate_axes["index"])
         self._expressions = [e.subs(fixed) for e in [*derivation.f_B, *angular]]
         self._arguments = [TILT, INDEX, TILT_RATE, INDEX_RATE, *self.parameter_symbols]
-        self._numpy = sp.lambdify(self._arguments, self._expressions, modules="numpy", cse=True)
+        self._numpy = NumpyFunction.lambdify(self._arguments, self._expressions)
         derivatives = [sp.diff(e, s) for e in self._expressions for s in self.parameter_symbols]
-        self._numpy_jacobian = sp.lambdify(self._arguments, derivatives, modules="numpy", cse=True)
+        self._numpy_jacobian = NumpyFunction.lambdify(self._arguments, derivatives)
         self._casadi = None
+
+    def __getstate__(self) -> dict:
+        """The numbers and the numpy functions (as source), without the derivation and its sympy
+        expressions: what identifiability needs, for a compiled plan (calibration/compiled.py). The joint
+        estimate's CasADi functions need the derivation."""
+        self.correction_function()  # made while the derivation is at hand
+        dropped = ("derivation", "parameter_symbols", "_expressions", "_arguments", "_casadi")
+        return {k: v for k, v in self.__dict__.items() if k not in dropped}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state, derivation=None, _casadi=None)
 
     @property
     def deviation_count(self) -> int:
-        return len(self.parameter_symbols) - 1
+        return len(self.parameter_names) - 1
 
     def references(self, tilt, index, tilt_rate, index_rate, parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(f, w), each (n, 3), at table angles/rates (arrays broadcast together) and parameters (q,)."""
@@ -80,7 +96,7 @@ class StationFunctions(_StationParameters):
         tilt, index, tilt_rate, index_rate = np.broadcast_arrays(*(np.asarray(a, float) for a in
                                                                    (tilt, index, tilt_rate, index_rate)))
         out = self._numpy_jacobian(tilt, index, tilt_rate, index_rate, *parameters)
-        q = len(self.parameter_symbols)
+        q = len(self.parameter_names)
         stacked = np.stack([np.broadcast_to(np.asarray(o, float), tilt.shape) for o in out], axis=-1)
         stacked = stacked.reshape(tilt.shape + (6, q))
         return stacked[..., :3, :], stacked[..., 3:, :]
@@ -91,18 +107,21 @@ class StationFunctions(_StationParameters):
         if "_correction" not in self.__dict__:
             matrix = self.derivation.fixture.C_B_X
             symbols = self.parameter_symbols[:-1]
-            if matrix.free_symbols - set(symbols):
-                self._correction = None
-            else:
-                function = sp.lambdify([symbols], matrix, modules="numpy")
-                self._correction = lambda values: np.array(function(list(values)), dtype=float)
-        return self._correction
+            self._correction = None if matrix.free_symbols - set(symbols) else \
+                NumpyFunction.lambdify([symbols], matrix, cse=False)
+        if self._correction is None:
+            return None
+        return lambda values: np.array(self._correction(list(values)), dtype=float)
 
     def casadi_function(self):
         """CasADi Function (tilt, index, tilt_rate, index_rate, p[q]) -> (f[3], w[3]), from the same
         sympy expressions through `lambdify` with CasADi's sin/cos/sqrt."""
         if self._casadi is None:
+            if self.derivation is None:
+                raise RuntimeError("CasADi references need the station's derivation; these StationFunctions "
+                                   "come from a compiled plan: load the plan with load_plan for a joint estimate")
             import casadi as ca
+            import sympy as sp
 
             symbols = [ca.SX.sym(name) for name in ("tilt", "index", "tilt_rate", "index_rate")]
             p = ca.SX.sym("p", len(self.parameter_symbols))
@@ -167,8 +186,14 @@ class PlanFunctions(_StationParameters):
 
     @classmethod
     def from_plan(cls, plan, mountings: Sequence[str] | None = None) -> "PlanFunctions":
-        """The mountings the plan's tests use (or the names given), with their derivations and turns."""
+        """The mountings the plan's tests use (or the names given), with their derivations and turns; a
+        compiled plan's own (calibration/compiled.py) when it has them."""
         from ...model.plan import DEFAULT_MOUNTING as default
+
+        compiled = plan.__dict__.get("_compiled")
+        if mountings is None and compiled is not None:
+            return compiled.plan_functions
+        from ...derivation.derive import derive_mounting
 
         if mountings is None:
             used = {t.mounting or default for t in plan.tests}
