@@ -107,6 +107,9 @@ def median_time(function, repeat: int):
 def child_cpu(command: list[str]) -> float:
     """CPU time (user + system) of one child process run to completion."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    # As installed (pip byte-compiles a wheel): fixturegen's modules from their .pyc (main() compiles them),
+    # not compiled anew by every process because the shell set PYTHONDONTWRITEBYTECODE.
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, env=env)
     _, status, usage = os.wait4(process.pid, 0)
     if os.waitstatus_to_exitcode(status) != 0:
@@ -149,6 +152,9 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=720.0, help="sample rate of the benchmark plan (Hz)")
     parser.add_argument("--cpu", type=int, default=None, help="core to pin to (default: the last allowed one)")
     args = parser.parse_args()
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "fixturegen"), quiet=1)
     cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {cpu})
 

@@ -18,11 +18,6 @@ from pathlib import Path
 
 from .errors import FixtureError, Location
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
-
 FILENAME = "fixturegen.toml"
 #: The keys of [workspace] and their defaults.
 DEFAULTS = {"fixtures": "fixtures", "generated": "generated"}
@@ -81,6 +76,10 @@ def load_workspace(root: str | Path) -> Workspace:
     if not config.is_file():
         raise FixtureError(Location(str(root)), f"no {FILENAME} in this folder",
                            "give the root folder of a workspace (`fixturegen init DIR` makes one)")
+    if sys.version_info >= (3, 11):  # imported here: the CLI's parser reads this module's names at every start
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
     try:
         data = tomllib.loads(config.read_text(encoding="utf-8"))
     except UnicodeDecodeError as error:
