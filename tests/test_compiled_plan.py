@@ -143,3 +143,21 @@ def test_calibrate_from_the_cache_imports_no_sympy(tmp_path):
     for document in (first, second):
         document.pop("created")
     assert first == second
+
+
+def test_an_entry_of_another_fixturegen_is_removed(tmp_path, monkeypatch):
+    """An upgrade (another code hash) leaves one entry per plan file, not one per version."""
+    from fixturegen.calibration import compiled
+
+    monkeypatch.setenv("FIXTUREGEN_CACHE_DIR", str(tmp_path / "cache"))  # this test's entries only
+    fixtures = copy_tree(tmp_path)
+    path = fixtures / "plans" / "standard_flat.yaml"
+    load_plan_for_calibration(path)
+    old = entry_path(path)
+    other_plan = fixtures / "plans" / "standard_special45.yaml"
+    load_plan_for_calibration(other_plan)
+    monkeypatch.setattr(compiled, "code_hash", lambda: "f" * 64)  # the next version of fixturegen
+    load_plan_for_calibration(path)
+    assert not old.exists() and entry_path(path).is_file() and entry_path(path) != old
+    assert sorted(p.name.split("-")[0] for p in old.parent.glob("*.pickle")) == ["standard_flat", "standard_special45"]
+

@@ -58,9 +58,18 @@ def code_hash() -> str:
 
 
 def entry_path(plan_path: str | Path) -> Path:
-    """Where the compiled plan of a plan file is kept."""
-    key = hashlib.sha256(f"{Path(plan_path).resolve()}\n{code_hash()}".encode()).hexdigest()
-    return cache_dir() / "plans" / f"{Path(plan_path).stem}-{key[:24]}.pickle"
+    """Where the compiled plan of a plan file is kept: named by the plan's resolved path, then fixturegen."""
+    place = hashlib.sha256(str(Path(plan_path).resolve()).encode()).hexdigest()
+    return cache_dir() / "plans" / f"{Path(plan_path).stem}-{place[:16]}-{code_hash()[:16]}.pickle"
+
+
+def _remove_stale(entry: Path) -> None:
+    """Entries of the same plan file made by another fixturegen (an upgrade, an edited template): never
+    used again, so that the cache holds one entry per plan file."""
+    stem, place, _ = entry.stem.rsplit("-", 2)
+    for other in entry.parent.glob(f"{stem}-{place}-*.pickle"):
+        if other != entry:
+            other.unlink(missing_ok=True)
 
 
 def _dependencies(plan) -> list[Path]:
@@ -119,6 +128,7 @@ def load_plan_for_calibration(path: str | Path):
     try:
         data = pickle.dumps(entry, protocol=pickle.HIGHEST_PROTOCOL)
         atomic_write(where, lambda temporary: Path(temporary).write_bytes(data))
+        _remove_stale(where)
     except (OSError, pickle.PicklingError, TypeError, AttributeError):
         pass  # no cache this time: the next run compiles again
     return plan
