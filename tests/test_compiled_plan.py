@@ -161,3 +161,15 @@ def test_an_entry_of_another_fixturegen_is_removed(tmp_path, monkeypatch):
     assert not old.exists() and entry_path(path).is_file() and entry_path(path) != old
     assert sorted(p.name.split("-")[0] for p in old.parent.glob("*.pickle")) == ["standard_flat", "standard_special45"]
 
+
+
+def test_a_cache_that_cannot_be_written_costs_time_only(tmp_path, monkeypatch):
+    blocked = tmp_path / "not-a-folder"
+    blocked.write_text("a file where the cache folder would be")
+    monkeypatch.setenv("FIXTUREGEN_CACHE_DIR", str(blocked))
+    fixtures = copy_tree(tmp_path)
+    path = fixtures / "plans" / "standard_flat.yaml"
+    for _ in range(2):
+        plan = load_plan_for_calibration(path)
+        assert type(plan.station).__name__ == "Station" and "_compiled" in plan.__dict__
+    assert blocked.read_text() == "a file where the cache folder would be"
