@@ -106,11 +106,12 @@ def calibrate(plan, recording, model=None, compensation: bool = True, estimate_d
     return calibrate_plan(plan, recording, model, compensation, estimate_deviations)
 
 
-def write_calibration(run, out: PathLike, device_id: str | None = None) -> Path:
-    """Write calibration.json (with provenance, validated against its schema) and report.md into `out`."""
+def write_calibration(run, out: PathLike, device_id: str | None = None, plots: str = "svg") -> Path:
+    """Write calibration.json (with provenance, validated against its schema) and report.md into `out`,
+    with its residual plots as `plots`: "svg" (default), "png" (matplotlib) or "none"."""
     from .calibration.run import write_outputs
 
-    return write_outputs(run, out, device_id)[0]
+    return write_outputs(run, out, device_id, plots)[0]
 
 
 def load_calibration(path: PathLike):

@@ -200,7 +200,9 @@ def test_calibration_json_and_report(tmp_path):
     path = write_report(tmp_path, result, hashes, compensation=True)
     text = path.read_text()
     assert "| accelerometer | K_xy |" in text and "deg/h" in text and "Table 1" in text
-    assert (tmp_path / "residuals_gyroscope.png").stat().st_size > 10_000
+    for triad in TRIADS:  # the report shows its SVG plots (their content: tests/test_svg_plot.py)
+        assert f"![residuals_{triad}](residuals_{triad}.svg)" in text
+        assert (tmp_path / f"residuals_{triad}.svg").read_text().startswith("<?xml")
 
 
 def test_cli_simulate_then_calibrate_end_to_end(tmp_path):

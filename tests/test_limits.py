@@ -340,7 +340,8 @@ def test_calibrate_replaces_its_outputs_as_a_set(run_cli, tmp_path, recording, m
     out = tmp_path / "out"
     assert run_cli("calibrate", STANDARD_FLAT, tmp_path / "r.npz", "--out", out)[0] == 0
     first = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert sorted(first) == sorted(run.OUTPUT_FILES)
+    assert sorted(first) == ["calibration.json", "report.md", "residuals_accelerometer.svg", "residuals_gyroscope.svg"]
+    assert set(first) <= set(run.OUTPUT_FILES)
 
     def killed(*args, **kwargs):  # the second run dies after calibration.json, while plotting
         raise KeyboardInterrupt

@@ -202,8 +202,54 @@ def mae_table(results: dict[str, CalibrationResult]) -> str:
     return "\n".join(lines)
 
 
-def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "residuals") -> list[Path]:
-    """One PNG per triad: per-test mean residual per sensor axis, with the white-noise 1-sigma."""
+#: What `plot_residuals` can write: SVG (default, no matplotlib), PNG (matplotlib) or no plots.
+PLOT_KINDS = ("svg", "png", "none")
+
+
+def check_plot_kind(kind: str) -> None:
+    if kind not in PLOT_KINDS:
+        raise ValueError(f"plots: {kind!r} is not one of {', '.join(PLOT_KINDS)}")
+
+
+def _residual_series(result: CalibrationResult, triad: str) -> tuple[float, str, list]:
+    """(SI per plotted unit, unit, [(axis name, means, sigmas)]) of a triad's per-test mean residuals."""
+    factor, unit = (MICRO_G, "micro-g") if triad == "accelerometer" else (DEG_PER_HOUR, "deg/h")
+    return factor, unit, [(name, [float(r.mean[triad][k]) / factor for r in result.residuals],
+                           [float(r.mean_sigma[triad][k]) / factor for r in result.residuals])
+                          for k, name in enumerate(AXES)]
+
+
+def _plot_words(triad: str, unit: str) -> dict[str, str]:
+    return {"title": f"{triad}: per-test mean residual with white-noise 1-sigma",
+            "x_label": "test id (shaded: rate tests)", "y_label": f"mean residual, measured - model ({unit})"}
+
+
+def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "residuals", kind: str = "svg") -> list[Path]:
+    """One plot per triad (`{stem}_{triad}.svg` or `.png`; none for kind "none"): per-test mean residual
+    per sensor axis, x, y, z side by side per test, with the white-noise 1-sigma; rate tests shaded."""
+    check_plot_kind(kind)
+    if kind == "png":
+        return _plot_residuals_png(result, directory, stem)
+    if kind == "none":
+        return []
+    from .svg_plot import Series, error_bar_chart
+
+    paths = []
+    tests = [r.test_id for r in result.residuals]
+    rate = [r.test_id for r in result.residuals if r.type == "rate"]
+    for triad in TRIADS:
+        _, unit, axes = _residual_series(result, triad)
+        series = [Series(f"{triad} {name}", means, sigmas, offset=(k - 1) * 0.2)
+                  for k, (name, means, sigmas) in enumerate(axes)]
+        text = error_bar_chart(tests, series, shaded=rate, unit=unit, **_plot_words(triad, unit))
+        path = directory / f"{stem}_{triad}.svg"
+        atomic_write(path, lambda temporary: temporary.write_bytes(text.encode("utf-8")))
+        paths.append(path)
+    return paths
+
+
+def _plot_residuals_png(result: CalibrationResult, directory: Path, stem: str) -> list[Path]:
+    """The residual plots of `plot_residuals` drawn by matplotlib (imported here: ~0.45 s)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -212,20 +258,19 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
     paths = []
     tests = np.array([r.test_id for r in result.residuals])
     for triad in TRIADS:
-        factor, unit = (MICRO_G, "micro-g") if triad == "accelerometer" else (DEG_PER_HOUR, "deg/h")
+        _, unit, axes = _residual_series(result, triad)
+        words = _plot_words(triad, unit)
         figure, axis = plt.subplots(figsize=(9, 4))
-        for k, name in enumerate(AXES):
-            mean = np.array([r.mean[triad][k] for r in result.residuals]) / factor
-            sigma = np.array([r.mean_sigma[triad][k] for r in result.residuals]) / factor
+        for k, (name, mean, sigma) in enumerate(axes):
             axis.errorbar(tests + (k - 1) * 0.2, mean, yerr=sigma, fmt="o", ms=3, capsize=2,
                           label=f"{triad} {name}")
         rate = [r.test_id for r in result.residuals if r.type == "rate"]
         for test_id in rate:
             axis.axvspan(test_id - 0.5, test_id + 0.5, color="0.92", zorder=0)
         axis.axhline(0.0, color="0.5", lw=0.8)
-        axis.set_xlabel("test id (shaded: rate tests)")
-        axis.set_ylabel(f"mean residual, measured - model ({unit})")
-        axis.set_title(f"{triad}: per-test mean residual with white-noise 1-sigma")
+        axis.set_xlabel(words["x_label"])
+        axis.set_ylabel(words["y_label"])
+        axis.set_title(words["title"])
         axis.legend(loc="best", fontsize=8)
         # Fixed margins that fit these labels: tight_layout would measure every text (a third of the plot's cost).
         figure.subplots_adjust(left=0.085, right=0.985, bottom=0.12, top=0.92)
@@ -274,11 +319,12 @@ def _weights_note(result) -> str:
 
 def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[str, str], compensation: bool,
                  comparison: CalibrationResult | None = None, identifiability=None, joint=None,
-                 title: str = "Calibration report", notes: tuple[str, ...] = ()) -> Path:
-    """report.md with the coefficient table, the MAE table, residual plots and the identifiability text."""
+                 title: str = "Calibration report", notes: tuple[str, ...] = (), plots: str = "svg") -> Path:
+    """report.md with the coefficient table, the MAE table, residual plots (`plots`: PLOT_KINDS) and the
+    identifiability text."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    plots = plot_residuals(result, directory)
+    plots = plot_residuals(result, directory, kind=plots)
     label = "Compensated" if compensation else "Original (uncompensated)"
     variants = {label: result}
     if comparison is not None:

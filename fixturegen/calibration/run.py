@@ -3,7 +3,7 @@ offers it: the estimate with the chosen references, the other variant for the pa
 comparison, the identifiability of the fixture's deviations and, optionally, their joint estimate.
 
     run = calibrate_plan(plan, recording, CalibrationModel(), compensation=True)
-    write_outputs(run, "cal", device_id="SN-0042")     # calibration.json, report.md, plots
+    write_outputs(run, "cal", device_id="SN-0042")     # calibration.json, report.md, SVG plots
 """
 
 from __future__ import annotations
@@ -107,15 +107,21 @@ def _joint_estimate(plan, tests, functions, identifiability, model, result, devi
     return estimate_jointly(tests, functions, model, noise_of(result), start=result, use_priors=priors)
 
 
-#: What `write_outputs` puts in a calibrate output folder (and all that such a folder may hold).
-OUTPUT_FILES = ("calibration.json", "report.md", "residuals_accelerometer.png", "residuals_gyroscope.png")
+#: What `write_outputs` puts in a calibrate output folder (and all that such a folder may hold): the
+#: residual plots are SVG (`plots="svg"`, the default), PNG or none.
+OUTPUT_FILES = ("calibration.json", "report.md", "residuals_accelerometer.svg", "residuals_gyroscope.svg",
+                "residuals_accelerometer.png", "residuals_gyroscope.png")
 
 
-def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = None) -> tuple[Path, Path]:
-    """calibration.json (validated against its schema, with provenance) and report.md with its plots,
-    into `out` as one set (atomic.replace_folder): a run killed at any moment leaves the previous run's
-    folder whole, never a mix of the two runs. Returns the final paths of calibration.json and report.md."""
-    from .report import provenance, write_calibration_json, write_report
+def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = None,
+                  plots: str = "svg") -> tuple[Path, Path]:
+    """calibration.json (validated against its schema, with provenance) and report.md with its plots
+    (`plots`: "svg", "png" (matplotlib) or "none"), into `out` as one set (atomic.replace_folder): a run
+    killed at any moment leaves the previous run's folder whole, never a mix of the two runs. Returns the
+    final paths of calibration.json and report.md."""
+    from .report import check_plot_kind, provenance, write_calibration_json, write_report
+
+    check_plot_kind(plots)  # before any file is written
 
     out = Path(out)
     origin = provenance(run.plan.station.name, run.plan.name, device_id)
@@ -132,7 +138,7 @@ def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = 
                                origin)
         write_report(folder, run.result, run.hashes, run.compensation, comparison=run.comparison,
                      identifiability=run.identifiability, joint=run.joint,
-                     title=f"Calibration: {run.plan.station.name}", notes=notes)
+                     title=f"Calibration: {run.plan.station.name}", notes=notes, plots=plots)
 
     replace_folder(out, fill, only=OUTPUT_FILES)
     return out / "calibration.json", out / "report.md"

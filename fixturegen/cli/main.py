@@ -131,7 +131,7 @@ def cmd_calibrate(args) -> int:
                          estimate_deviations=args.estimate_deviations,
                          deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force,
                          weighting=args.weights)
-    calibration, report = write_outputs(run, args.out, args.device_id)
+    calibration, report = write_outputs(run, args.out, args.device_id, plots=args.plots)
     print(summary_text(run.result))
     print(f"wrote {calibration} and {report}")
     return EXIT_OK
@@ -320,6 +320,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--progress", action="store_true", default=None,
                    help="progress bar over the tests (default: on a terminal, for long recordings)")
     p.add_argument("--device-id", metavar="ID", help="serial number of the INS, written into calibration.json")
+    p.add_argument("--plots", choices=["svg", "png", "none"], default="svg",  # report.PLOT_KINDS (start-up time)
+                   help="residual plots of report.md: svg (default), png (matplotlib, slower) or none")
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("apply", help="calibrated outputs of a recording, by the inverse of the error model")
