@@ -336,3 +336,13 @@ def test_cli_choices_are_the_reports():
     calibrate = _parser()._subparsers._group_actions[0].choices["calibrate"]
     action = next(a for a in calibrate._actions if a.dest == "plots")
     assert tuple(action.choices) == PLOT_KINDS and action.default == "svg"
+
+
+def test_calibrate_with_svg_plots_does_not_import_matplotlib(flat_recording, tmp_path):
+    from .test_startup import modules_loaded_by
+
+    plan, recording = flat_recording
+    loaded = modules_loaded_by("calibrate", str(plan), str(recording), "--out", str(tmp_path / "svg"))
+    assert (tmp_path / "svg" / "residuals_gyroscope.svg").is_file() and "matplotlib" not in loaded
+    loaded = modules_loaded_by("calibrate", str(plan), str(recording), "--out", str(tmp_path / "png"), "--plots", "png")
+    assert (tmp_path / "png" / "residuals_gyroscope.png").is_file() and "matplotlib" in loaded
