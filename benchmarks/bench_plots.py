@@ -11,6 +11,8 @@ matplotlib). CPU time (time.process_time), medians, per plot (a call writes two)
 Import cost, each in a fresh interpreter after `import numpy` (CPU of the import statement alone, medians
 over `--repeat`): what the SVG path adds (fixturegen.calibration.svg_plot), matplotlib with pyplot (the
 PNG path), and, for scale, jinja2 and pygal if installed (the alternatives svg_plot's docstring weighs).
+And `fixturegen calibrate` of the standard_flat recording as a process (CPU of the child from os.wait4,
+interleaved, medians over `--repeat`) with `--plots svg` (the default), `png` and `none`.
 Targets (issue 15): each SVG well under 10 ms CPU for 20-30 tests; the SVG path's import under ~20 ms.
 """
 
@@ -63,6 +65,26 @@ def import_cpu(statement: str, repeat: int) -> float | None:
     return statistics.median(times)
 
 
+def child_cpu_seconds(command: list) -> float:
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(process.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{command} failed")
+    return usage.ru_utime + usage.ru_stime
+
+
+def calibrate_processes(folder: Path, repeat: int) -> dict[str, float]:
+    """Median CPU seconds of `fixturegen calibrate` of standard_flat as a process, per --plots choice."""
+    plan = ROOT / "fixtures" / "plans" / "standard_flat.yaml"
+    script = str(Path(sys.executable).with_name("fixturegen"))
+    times: dict[str, list[float]] = {"svg": [], "png": [], "none": []}
+    for _ in range(repeat):
+        for kind, spent in times.items():
+            spent.append(child_cpu_seconds([script, "calibrate", plan, folder / "standard_flat" / "recording.npz",
+                                            "--out", folder / f"cli-{kind}", "--plots", kind]))
+    return {kind: statistics.median(spent) for kind, spent in times.items()}
+
+
 def plan_results(folder: Path) -> dict[str, object]:
     """Each shipped plan's CalibrationResult from a simulated recording."""
     from fixturegen.calibration.recording import read_recording
@@ -110,6 +132,10 @@ def main() -> None:
             svg_ms, png_ms = statistics.median(svg) * 1e3, statistics.median(png) * 1e3
             print(f"  {name:28s} {len(tests):5d} {svg_ms:8.2f} {render * 1e3:9.2f} {png_ms:8.1f} "
                   f"{png_ms / svg_ms:8.0f}x {size:9d}")
+        processes = calibrate_processes(folder, args.repeat)
+    print(f"fixturegen calibrate standard_flat as a process, CPU s, medians of {args.repeat}: "
+          + ", ".join(f"--plots {kind} {seconds:.3f}" for kind, seconds in processes.items())
+          + f"; png - svg {processes['png'] - processes['svg']:.3f}, svg - none {processes['svg'] - processes['none']:.3f}")
     print(f"Import, CPU ms after `import numpy` in a fresh interpreter, medians of {args.repeat}:")
     for label, statement in IMPORTS.items():
         seconds = import_cpu(statement, args.repeat)
