@@ -110,7 +110,8 @@ def main() -> None:
     from fixturegen.calibration.svg_plot import Series, error_bar_chart
 
     print(f"CPU time, medians of {args.repeat}, per plot (each call writes both triads' plots):")
-    print(f"  {'plan':28s} {'tests':>5s} {'SVG ms':>8s} {'render ms':>9s} {'PNG ms':>8s} {'PNG / SVG':>9s} {'SVG bytes':>9s}")
+    print(f"  {'plan':28s} {'tests':>5s} {'SVG ms':>8s} {'render ms':>9s} {'PNG ms':>8s} {'PNG / SVG':>9s} "
+          f"{'SVG bytes':>9s}")
     with tempfile.TemporaryDirectory() as temporary:
         folder = Path(temporary)
         for name, result in plan_results(folder).items():
@@ -135,7 +136,8 @@ def main() -> None:
         processes = calibrate_processes(folder, args.repeat)
     print(f"fixturegen calibrate standard_flat as a process, CPU s, medians of {args.repeat}: "
           + ", ".join(f"--plots {kind} {seconds:.3f}" for kind, seconds in processes.items())
-          + f"; png - svg {processes['png'] - processes['svg']:.3f}, svg - none {processes['svg'] - processes['none']:.3f}")
+          + f"; png - svg {processes['png'] - processes['svg']:.3f}, "
+          f"svg - none {processes['svg'] - processes['none']:.3f}")
     print(f"Import, CPU ms after `import numpy` in a fresh interpreter, medians of {args.repeat}:")
     for label, statement in IMPORTS.items():
         seconds = import_cpu(statement, args.repeat)

@@ -211,10 +211,10 @@ def check_plot_kind(kind: str) -> None:
         raise ValueError(f"plots: {kind!r} is not one of {', '.join(PLOT_KINDS)}")
 
 
-def _residual_series(result: CalibrationResult, triad: str) -> tuple[float, str, list]:
-    """(SI per plotted unit, unit, [(axis name, means, sigmas)]) of a triad's per-test mean residuals."""
+def _residual_series(result: CalibrationResult, triad: str) -> tuple[str, list]:
+    """(unit, [(axis name, means, sigmas)]) of a triad's per-test mean residuals, in micro-g or deg/h."""
     factor, unit = (MICRO_G, "micro-g") if triad == "accelerometer" else (DEG_PER_HOUR, "deg/h")
-    return factor, unit, [(name, [float(r.mean[triad][k]) / factor for r in result.residuals],
+    return unit, [(name, [float(r.mean[triad][k]) / factor for r in result.residuals],
                            [float(r.mean_sigma[triad][k]) / factor for r in result.residuals])
                           for k, name in enumerate(AXES)]
 
@@ -224,7 +224,8 @@ def _plot_words(triad: str, unit: str) -> dict[str, str]:
             "x_label": "test id (shaded: rate tests)", "y_label": f"mean residual, measured - model ({unit})"}
 
 
-def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "residuals", kind: str = "svg") -> list[Path]:
+def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "residuals",
+                   kind: str = "svg") -> list[Path]:
     """One plot per triad (`{stem}_{triad}.svg` or `.png`; none for kind "none"): per-test mean residual
     per sensor axis, x, y, z side by side per test, with the white-noise 1-sigma; rate tests shaded."""
     check_plot_kind(kind)
@@ -238,7 +239,7 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
     tests = [r.test_id for r in result.residuals]
     rate = [r.test_id for r in result.residuals if r.type == "rate"]
     for triad in TRIADS:
-        _, unit, axes = _residual_series(result, triad)
+        unit, axes = _residual_series(result, triad)
         series = [Series(f"{triad} {name}", means, sigmas, offset=(k - 1) * 0.2)
                   for k, (name, means, sigmas) in enumerate(axes)]
         text = error_bar_chart(tests, series, shaded=rate, unit=unit, **_plot_words(triad, unit))
@@ -249,7 +250,7 @@ def plot_residuals(result: CalibrationResult, directory: Path, stem: str = "resi
 
 
 def _plot_residuals_png(result: CalibrationResult, directory: Path, stem: str) -> list[Path]:
-    """The residual plots of `plot_residuals` drawn by matplotlib (imported here: ~0.45 s)."""
+    """The residual plots of `plot_residuals` drawn by matplotlib (imported here: ~0.3 s of CPU)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -258,7 +259,7 @@ def _plot_residuals_png(result: CalibrationResult, directory: Path, stem: str) -
     paths = []
     tests = np.array([r.test_id for r in result.residuals])
     for triad in TRIADS:
-        _, unit, axes = _residual_series(result, triad)
+        unit, axes = _residual_series(result, triad)
         words = _plot_words(triad, unit)
         figure, axis = plt.subplots(figsize=(9, 4))
         for k, (name, mean, sigma) in enumerate(axes):
@@ -324,7 +325,7 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
     identifiability text."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    plots = plot_residuals(result, directory, kind=plots)
+    plot_paths = plot_residuals(result, directory, kind=plots)
     label = "Compensated" if compensation else "Original (uncompensated)"
     variants = {label: result}
     if comparison is not None:
@@ -347,7 +348,7 @@ def write_report(directory: str | Path, result: CalibrationResult, hashes: dict[
              + ", ".join(f"{v / MICRO_G:.1f}" for v in rms["accelerometer"]) + " micro-g; gyro "
              + ", ".join(f"{v / DEG_PER_HOUR:.3f}" for v in rms["gyroscope"]) + " deg/h.", "",
              "## Residuals per test", ""]
-    lines += [f"![{p.stem}]({p.name})" for p in plots]
+    lines += [f"![{p.stem}]({p.name})" for p in plot_paths]
     lines += ["", "| test | type | axis | n | " + " | ".join(f"acc {a} (micro-g)" for a in AXES) + " | "
               + " | ".join(f"gyro {a} (deg/h)" for a in AXES) + " |", "|---|---|---|---:|" + "---:|" * 6]
     for r in result.residuals:

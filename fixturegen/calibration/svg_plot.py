@@ -130,7 +130,8 @@ def error_bar_chart(categories: Sequence[int], series: Sequence[Series], title: 
             x, y = x_of(category + s.offset), y_of(value)
             upper, lower = _number(y_of(value + abs(sigma))), _number(y_of(value - abs(sigma)))
             cx = _number(x)
-            out.append(f"<g><title>{escape(s.label)}, {category}: {value:+.4g} +- {abs(sigma):.3g}{escape(suffix)}</title>"
+            hover = f"{s.label}, {category}: {value:+.4g} +- {abs(sigma):.3g}{suffix}"
+            out.append(f"<g><title>{escape(hover)}</title>"
                        f'<line class="error" x1="{cx}" y1="{upper}" x2="{cx}" y2="{lower}"/>'
                        f'<path d="M{_number(x - CAP_HALF_WIDTH)} {upper}h{2 * CAP_HALF_WIDTH}'
                        f'M{_number(x - CAP_HALF_WIDTH)} {lower}h{2 * CAP_HALF_WIDTH}"/>'
