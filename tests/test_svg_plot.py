@@ -346,3 +346,29 @@ def test_calibrate_with_svg_plots_does_not_import_matplotlib(flat_recording, tmp
     assert (tmp_path / "svg" / "residuals_gyroscope.svg").is_file() and "matplotlib" not in loaded
     loaded = modules_loaded_by("calibrate", str(plan), str(recording), "--out", str(tmp_path / "png"), "--plots", "png")
     assert (tmp_path / "png" / "residuals_gyroscope.png").is_file() and "matplotlib" in loaded
+
+
+def test_many_tests_get_thinned_round_labels():
+    values = np.linspace(-5, 5, 150)[:, None] * np.ones(3)
+    root = parse(chart(values, np.ones((150, 3))))
+    labels = [(float(t.get("x")), int(t.text)) for t in group(root, "x-ticks").iter(SVG + "text")]
+    ids = [i for _, i in labels]
+    step = ids[1] - ids[0]
+    assert step in (2, 5, 10, 20) and all(i % step == 0 for i in ids) and ids == list(range(step, 151, step))
+    gaps = np.diff([x for x, _ in labels])
+    assert gaps.min() >= 3 * 7  # three digits of an 11 px font fit between neighbours
+    assert len(list(group(root, "x-ticks").iter(SVG + "line"))) == 150  # a tick mark at every test
+
+
+def test_python_api_takes_the_plots_choice(flat_recording, tmp_path):
+    import fixturegen as fg
+
+    plan, recording = flat_recording
+    run = fg.calibrate(plan, recording)
+    with pytest.raises(ValueError, match=r"plots: 'bmp' is not one of svg, png, none"):
+        fg.write_calibration(run, tmp_path / "bad", plots="bmp")
+    assert not (tmp_path / "bad").exists()
+    fg.write_calibration(run, tmp_path / "none", plots="none")
+    assert sorted(p.name for p in (tmp_path / "none").iterdir()) == ["calibration.json", "report.md"]
+    fg.write_calibration(run, tmp_path / "svg")
+    assert "![residuals_accelerometer](residuals_accelerometer.svg)" in (tmp_path / "svg" / "report.md").read_text()
