@@ -296,7 +296,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("calibrate", help="estimate the INS error model from a plan and its recording")
     p.add_argument("plan", type=Path)
     p.add_argument("recording", type=Path)
-    p.add_argument("--out", type=Path, required=True, help="output directory (calibration.json, report.md)")
+    p.add_argument("--out", type=Path, required=True,
+                   help="output directory (calibration.json, report.md, its residual plots)")
     p.add_argument("--no-compensation", action="store_true", help="references without the fixture's deviations")
     p.add_argument("--estimate-deviations", action="store_true",
                    help="also estimate deviations and table azimuth (nonlinear, CasADi)")
