@@ -304,7 +304,6 @@ def main() -> None:
 
 def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float, dict[str, float]]:
     """Median CPU time of `fixturegen calibrate` (cli.main, this process) and of its parts."""
-    from fixturegen.calibration import estimator as calibrate_module
     from fixturegen.calibration import compiled as compiled_module
     from fixturegen.calibration import run as run_module
     from fixturegen import cli
@@ -318,7 +317,7 @@ def cli_time(plan_path: Path, npz: Path, out: Path, repeat: int) -> tuple[float,
                "compiled plan (cached)": (compiled_module, "load_plan_for_calibration"),
                "read_recording": (recording_module, "read_recording"),
                "segments (both variants)": (segments_module, "segments"),
-               "calibrate (both variants)": (calibrate_module, "calibrate"),
+               "calibrate (both variants)": (run_module, "calibrate"),
                "identifiability": (identifiability, "analyse"),
                "file hashes (SHA-256 of plan, recording)": (run_module, "file_hash"),
                "report": (report, "write_report"), "calibration.json": (report, "write_calibration_json")}
