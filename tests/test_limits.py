@@ -160,9 +160,14 @@ def test_deviation_no_rotation_uses(run_cli, tmp_path):
 
 
 def test_mistyped_key_is_named_with_the_key_meant(run_cli, tmp_path):
+    """A mistyped optional key is an unknown key with the key meant; a mistyped required key is the missing key
+    with the key it was mistyped as (tests/test_mistyped_keys.py)."""
+    path = write(tmp_path, "f.yaml", FLAT.replace("    description: >\n      Azimuth", "    descripton: >\n      Azimuth"))
+    err = refused(run_cli, tmp_path, "verify", path)
+    assert "f.yaml:20:5: deviations[0].descripton: unknown key 'descripton'; did you mean 'description'?" in err
     path = write(tmp_path, "f.yaml", FLAT.replace("    value: 2 deg", "    valeu: 2 deg"))
     err = refused(run_cli, tmp_path, "verify", path)
-    assert "f.yaml:14:5: deviations[0].valeu: unknown key 'valeu'; did you mean 'value'?" in err
+    assert "f.yaml:13:5: deviations[0]: missing key 'value' -- did you mean the key 'valeu' at line 14?" in err
 
 
 def test_metrics_of_a_correction_that_depends_on_index(run_cli, tmp_path):

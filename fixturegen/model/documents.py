@@ -252,18 +252,10 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
         unknown = [k for k in container.data if k not in allowed]
         return _unknown_key(container, unknown[0], allowed)
     if validator == "required":
-        missing = re.findall(r"'([^']+)' is a required property", error.message)[0]
         container = target or node
-        allowed = sorted(schema.get("properties", {}))
-        if allowed and isinstance(container.data, CommentedMap):
-            for key in container.data:  # a typo of the missing key says more than "missing key"
-                if key not in allowed and difflib.get_close_matches(str(key), [missing], n=1, cutoff=0.6):
-                    return _unknown_key(container, key, allowed)
-        what = f"missing key {missing!r}"
-        hint = {"value": "give the measured value with a unit, e.g. 'value: 0.268 deg'",
-                "sigma": "give the 1-sigma uncertainty with a unit, e.g. 'sigma: 5 arcsec'",
-                "sign_convention": "say in words which way is positive"}.get(missing, f"add '{missing}:'")
-        return FixtureError(container.here(), what, hint)
+        # Without `properties` (a branch of a oneOf) every given key may be valid: none is taken for a typo.
+        allowed = schema.get("properties") or list(container.data)
+        return _missing_keys(container, schema.get("required", []), allowed)
     if "propertyNames" in error.relative_schema_path:
         container = target or node
         bad = [k for k in container.data if k not in ("x", "y", "z")]
@@ -291,6 +283,31 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
                             "give 'matrix' with 'independent_of' or with 'equals', or give 'zero' (with 'at'), "
                             "or 'deviation' with 'axis_in' and 'axis'")
     return FixtureError(where, error.message, schema.get("description", ""))
+
+
+_MISSING_KEY_HINTS = {"value": "give the measured value with a unit, e.g. 'value: 0.268 deg'",
+                      "sigma": "give the 1-sigma uncertainty with a unit, e.g. 'sigma: 5 arcsec'",
+                      "sign_convention": "say in words which way is positive"}
+
+
+def _missing_keys(container: _Node, required, allowed, hints: dict[str, str] | None = None) -> FixtureError:
+    """Every `required` key the mapping lacks, in that order, each with the key of the mapping that is not in
+    `allowed` and was probably mistyped for it: `missing key 'sample_rate' -- did you mean the key 'sample_rat'
+    at line 12?`. All of them in one message, so that a second missing key does not hide the typo of the first.
+    `hints`: what to write for a missing key without a typo (default: _MISSING_KEY_HINTS, else 'add KEY:')."""
+    unknown = [k for k in container.data if k not in allowed]
+    problems, valid = [], []
+    for missing in (k for k in required if k not in container.data):
+        typo = next((k for k in unknown if difflib.get_close_matches(str(k), [missing], n=1, cutoff=0.6)), None)
+        if typo is None:
+            problems.append(f"missing key {missing!r}")
+            valid.append({**_MISSING_KEY_HINTS, **(hints or {})}.get(missing, f"add '{missing}:'"))
+            continue
+        unknown.remove(typo)
+        problems.append(f"missing key {missing!r} -- did you mean the key {typo!r} at line "
+                        f"{container.key_location(typo).line}?")
+        valid.append(f"rename '{typo}:' to '{missing}:'")
+    return FixtureError(container.here(), "; ".join(problems), "; ".join(valid))
 
 
 def _unknown_key(container: _Node, key: Any, allowed: list[str]) -> FixtureError:
@@ -589,6 +606,8 @@ def _load(path: Path, referenced_from: Location | None, stack: tuple[Path, ...])
         if kind in ("plan", "truth"):  # real files, read by other commands
             raise FixtureError(location, f"a {kind} file is not a turntable, fixture or station",
                                "give it to 'fixturegen simulate' or 'fixturegen calibrate'; verify its station file")
+        if "kind" not in data:  # no kind yet, so any key may be its typo
+            raise _missing_keys(root, ["kind"], (), {"kind": f"valid kinds: {', '.join(KINDS)}"})
         raise FixtureError(location, f"unknown document kind {kind!r}" if kind else "missing key 'kind'",
                            f"valid kinds: {', '.join(KINDS)}")
     _validate(kind, root)

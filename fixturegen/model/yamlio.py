@@ -15,7 +15,7 @@ from typing import Mapping
 from ruamel.yaml.comments import CommentedMap
 
 from ..errors import FixtureError, Location
-from .documents import _display, _Node, _numeric_angle, _read_yaml, _validate
+from .documents import _display, _missing_keys, _Node, _numeric_angle, _read_yaml, _validate
 
 Node = _Node
 numeric_angle = _numeric_angle
@@ -30,11 +30,12 @@ def read_document(path: str | Path, kind: str, referenced_from: Location | None 
     path = Path(path)
     data = _read_yaml(path, referenced_from, (kind,))
     root = Node(data, _display(path))
+    if "kind" not in data:  # no kind yet, so any key may be its typo
+        raise _missing_keys(root, ["kind"], (), {"kind": f"start the file with 'kind: {kind}'"})
     if data.get("kind") != kind:
-        location = root.value_location("kind") if "kind" in data else root.here()
         found = data.get("kind")
-        raise FixtureError(location, f"this is a {found!r} file, not a {kind} file" if found else "missing key 'kind'",
-                           f"start the file with 'kind: {kind}'")
+        raise FixtureError(root.value_location("kind"), f"this is a {found!r} file, not a {kind} file" if found
+                           else "missing key 'kind'", f"start the file with 'kind: {kind}'")
     _validate(kind, root)
     return root
 
