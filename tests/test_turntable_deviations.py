@@ -80,7 +80,8 @@ def test_deviation_names_must_differ_across_the_station_files(tmp_path):
     text = STATION.read_text().replace("level_n", "alpha").replace("../", f"{FIXTURES}/")
     with pytest.raises(FixtureError) as caught:
         load(write(tmp_path / "s.yaml", text))
-    assert "deviation 'alpha' is also defined at" in str(caught.value) and "s.yaml:" in str(caught.value)
+    assert "deviation 'alpha' of fixture 'flat' has the name of a deviation of station 'flat_nonorthogonal' (at " \
+        in str(caught.value) and "s.yaml:" in str(caught.value)
 
 
 def test_an_axis_in_B_is_not_derived_for_a_turntable(tmp_path):

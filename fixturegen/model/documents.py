@@ -520,17 +520,30 @@ def _load_turntable(root: _Node, path: Path, sources: tuple[Path, ...]) -> Turnt
                      deviations=deviations, invariants=invariants)
 
 
-def _unique_names(*groups: tuple[Deviation, ...]) -> None:
-    """A deviation name means one angle in a station: the turntable's, the station's and the fixture's
-    deviations must have different names."""
-    seen: dict[str, Deviation] = {}
-    for deviations in groups:
-        for deviation in deviations:
+def deviation_name_clash(*owners: Turntable | Fixture | Station) -> tuple[Deviation, str, Deviation, str] | None:
+    """The first deviation whose name an earlier owner's deviation already has, as (deviation, its owner, the
+    earlier deviation, its owner), owners written like "fixture 'flat'"; None when every name is distinct. A
+    station's own deviations count as the station's (`own_deviations`), not the turntable's and fixture's."""
+    seen: dict[str, tuple[Deviation, str]] = {}
+    for owner in owners:
+        label = f"{owner.kind} {owner.name!r}"
+        for deviation in (owner.own_deviations if owner.kind == "station" else owner.deviations):
             if deviation.name in seen:
-                first = seen[deviation.name].location
-                raise FixtureError(deviation.location, f"deviation {deviation.name!r} is also defined at {first}",
-                                   "give the turntable's, the station's and the fixture's deviations distinct names")
-            seen[deviation.name] = deviation
+                return (deviation, label) + seen[deviation.name]
+            seen[deviation.name] = (deviation, label)
+    return None
+
+
+def _unique_names(turntable: Turntable, station: Station, fixture: Fixture) -> None:
+    """A deviation name means one angle in a station: the turntable's, the station's and the fixture's
+    deviations must have different names (one symbol each in the derivation)."""
+    clash = deviation_name_clash(turntable, station, fixture)
+    if clash is not None:
+        deviation, owner, first, first_owner = clash
+        raise FixtureError(deviation.location, f"deviation {deviation.name!r} of {owner} has the name of a deviation "
+                           f"of {first_owner} (at {first.location}): one name cannot stand for two angles",
+                           f"rename one of them in its file ({deviation.location.path} or {first.location.path}); "
+                           "the turntable's, the station's and the fixture's deviations need distinct names")
 
 
 def _check_deviations_used(deviations: tuple[Deviation, ...], rotations: tuple[Rotation, ...]) -> None:
@@ -587,11 +600,11 @@ def _load_station(root: _Node, path: Path, stack: tuple[Path, ...]) -> Station:
     azimuth = _numeric_angle(azimuth_node, "value", "azimuth")
     azimuth_sigma = _numeric_angle(azimuth_node, "sigma", "azimuth sigma")
     own = _deviations(root)
-    _unique_names(turntable.deviations, own, fixture.deviations)
     base = _chain(root, "base", {d.name: d.symbol for d in own}) if "base" in root.data else ()
     station = Station(root.data["name"], str(root.get("description", "")), turntable, fixture, site, azimuth,
                       azimuth_sigma, (), path, (path,) + turntable.sources + fixture.sources, base=base,
                       own_deviations=own)
+    _unique_names(turntable, station, fixture)
     invariants = _invariants(root, station.symbols(), STATION_MATRICES)
     return dataclasses.replace(station, invariants=invariants)
 

@@ -265,6 +265,8 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
                                                                       f" ({DEFAULT_MOUNTING!r} is reserved)"),
                                "give every mounting its own name")
         fixture = _reference(item, "fixture", "fixture", ()) if "fixture" in item.data else station.fixture
+        if fixture is not station.fixture:
+            _check_table_deviation_names(item, station, fixture)
         # The table's deviations (turntable and station files) stay; the fixture's are the mounting's fixture's.
         deviations = {d.name: float(d.value) for d in
                       station.turntable.deviations + station.own_deviations + fixture.deviations}
@@ -281,6 +283,22 @@ def _mountings(root: Node, station: Station) -> dict[str, Mounting]:
         found[name] = Mounting(name, str(item.get("description", "")), fixture, deviations, rotation, item.here(),
                                declared)
     return found
+
+
+def _check_table_deviation_names(item: Node, station: Station, fixture: Fixture) -> None:
+    """A mounting's other fixture sits on the station's table: its deviations must not share a name with the
+    table's (turntable and station files), or one name would merge two physical angles into one (one entry of
+    the mounting's deviations, one symbol of its derivation)."""
+    from .documents import deviation_name_clash
+
+    clash = deviation_name_clash(station.turntable, station, fixture)
+    if clash is not None:
+        deviation, owner, first, first_owner = clash
+        raise FixtureError(item.value_location("fixture"),
+                           f"deviation {deviation.name!r} of {owner} ({deviation.location}) has the name of a deviation "
+                           f"of {first_owner} ({first.location}): the mounting would merge two angles into one",
+                           f"rename the deviation in the fixture file {deviation.location.path} (and where its chain or "
+                           "correction uses it)")
 
 
 def _test(item: Node, sample_rate: float, mountings: dict[str, Mounting]) -> TestSpec:

@@ -1,0 +1,120 @@
+"""One deviation name is one angle: a fixture's deviations may not share a name with the table's (turntable and
+station files), neither in a station nor in a plan mounting on another fixture. Before, a plan mounting's
+clash merged the two angles silently into one entry (and one symbol of the derivation)."""
+
+from pathlib import Path
+
+import pytest
+
+from fixturegen.errors import FixtureError
+from fixturegen.model.documents import load
+from fixturegen.model.plan import load_plan
+
+from conftest import FIXTURES
+
+TABLE = (FIXTURES / "turntables" / "two_axis_nonorthogonal.yaml").resolve()
+STATION = (FIXTURES / "stations" / "flat_nonorthogonal.yaml").resolve()
+FLAT = (FIXTURES / "fixtures" / "flat.yaml").resolve()
+
+
+def line_of(path: Path, start: str) -> int:
+    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if line.startswith(start))
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch):
+    """Files written here show as bare names in messages; the shipped ones by their absolute paths."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def renamed_fixture(folder: Path, name: str) -> Path:
+    """The flat fixture with its deviation `alpha` renamed (chain included), as `other.yaml`."""
+    path = folder / "other.yaml"
+    path.write_text(FLAT.read_text().replace("name: flat\n", "name: other\n").replace("alpha", name))
+    return path
+
+
+def plan_with_mounting(folder: Path, fixture: str = "other.yaml") -> Path:
+    path = folder / "plan.yaml"
+    path.write_text(f"kind: plan\nname: clash\nstation: {STATION}\nsample_rate: 100 Hz\nmountings:\n"
+                    f"  - name: second\n    fixture: {fixture}\n"
+                    "tests:\n  - {id: 1, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s}\n"
+                    "  - {id: 2, type: static, tilt: 0 deg, index: 0 deg, duration: 1 s, mounting: second}\n")
+    return path
+
+
+def error_of(loader, path: Path) -> str:
+    with pytest.raises(FixtureError) as caught:
+        loader(path)
+    return caught.value.format()
+
+
+def test_mounting_fixture_deviation_named_like_the_turntables(folder):
+    renamed_fixture(folder, "nonorth")
+    plan = plan_with_mounting(folder)
+    other = folder / "other.yaml"
+    assert error_of(load_plan, plan) == (
+        f"plan.yaml:7:14: mountings[0].fixture: deviation 'nonorth' of fixture 'other' "
+        f"(other.yaml:{line_of(other, '  - name: nonorth')}:5) has the name of a deviation of turntable "
+        f"'two_axis_nonorthogonal' ({TABLE}:{line_of(TABLE, '  - name: nonorth')}:5): the mounting would merge two "
+        "angles into one; rename the deviation in the fixture file other.yaml (and where its chain or correction "
+        "uses it)")
+
+
+def test_mounting_fixture_deviation_named_like_the_stations(folder):
+    renamed_fixture(folder, "level_e")
+    plan = plan_with_mounting(folder)
+    assert error_of(load_plan, plan) == (
+        f"plan.yaml:7:14: mountings[0].fixture: deviation 'level_e' of fixture 'other' "
+        f"(other.yaml:{line_of(folder / 'other.yaml', '  - name: level_e')}:5) has the name of a deviation of station "
+        f"'flat_nonorthogonal' ({STATION}:{line_of(STATION, '  - name: level_e')}:5): the mounting would merge two "
+        "angles into one; rename the deviation in the fixture file other.yaml (and where its chain or correction "
+        "uses it)")
+
+
+def test_distinct_names_keep_every_angle(folder):
+    """The control: renamed apart, the mounting has the table's three deviations and its fixture's own, each with
+    its file's value."""
+    renamed_fixture(folder, "beta")
+    plan = load_plan(plan_with_mounting(folder))
+    arcsec = 3.141592653589793 / 180 / 3600
+    assert plan.mounting("second").deviations == pytest.approx(
+        {"nonorth": 12 * arcsec, "level_n": 8 * arcsec, "level_e": -5 * arcsec, "beta": 7200 * arcsec})
+
+
+def test_cli_refuses_the_clash_with_exit_2_and_writes_nothing(folder, run_cli):
+    renamed_fixture(folder, "level_n")
+    plan = plan_with_mounting(folder)
+    status, out, err = run_cli("simulate", plan, "--truth", FIXTURES / "truth" / "industrial.yaml", "--out", "run")
+    assert status == 2 and out == "" and "Traceback" not in err
+    assert "plan.yaml:7:14: mountings[0].fixture: deviation 'level_n' of fixture 'other'" in err
+    assert not (folder / "run").exists()
+
+
+def station_with(folder: Path, text: str) -> Path:
+    path = folder / "station.yaml"
+    path.write_text(text.replace("../", f"{STATION.parents[1]}/"))
+    return path
+
+
+def test_station_fixture_deviation_named_like_the_turntables(folder):
+    renamed_fixture(folder, "nonorth")
+    station = station_with(folder, STATION.read_text().replace("fixture: ../fixtures/flat.yaml",
+                                                               f"fixture: {folder / 'other.yaml'}"))
+    assert error_of(load, station) == (
+        f"other.yaml:{line_of(folder / 'other.yaml', '  - name: nonorth')}:5: deviations[0]: deviation 'nonorth' of "
+        f"fixture 'other' has the name of a deviation of turntable 'two_axis_nonorthogonal' "
+        f"(at {TABLE}:{line_of(TABLE, '  - name: nonorth')}:5): one name cannot stand for two angles; rename one of "
+        f"them in its file (other.yaml or {TABLE}); the turntable's, the station's and the fixture's deviations need "
+        "distinct names")
+
+
+def test_station_deviation_named_like_the_turntables(folder):
+    station = station_with(folder, STATION.read_text().replace("level_n", "nonorth"))
+    assert error_of(load, station) == (
+        f"station.yaml:{line_of(station, '  - name: nonorth')}:5: deviations[0]: deviation 'nonorth' of station "
+        f"'flat_nonorthogonal' has the name of a deviation of turntable 'two_axis_nonorthogonal' "
+        f"(at {TABLE}:{line_of(TABLE, '  - name: nonorth')}:5): one name cannot stand for two angles; rename one of "
+        f"them in its file (station.yaml or {TABLE}); the turntable's, the station's and the fixture's deviations "
+        "need distinct names")
