@@ -112,7 +112,8 @@ def calibration_document(result: CalibrationResult, hashes: dict[str, str], comp
                                             else [bool(u) for u in joint.prior_used]),
                              "coefficients": {t: joint.coefficients[t].tolist() for t in TRIADS},
                              "coefficient_sigma": {t: joint.coefficient_sigma[t].tolist() for t in TRIADS},
-                             "sigma_scale": dict(getattr(joint, "sigma_scale", {}))}
+                             "sigma_scale": dict(getattr(joint, "sigma_scale", {})),
+                             "held": dict(getattr(joint, "held", {}))}
     return document
 
 

@@ -9,7 +9,6 @@ comparison, the identifiability of the fixture's deviations and, optionally, the
 from __future__ import annotations
 
 import hashlib
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,11 +124,8 @@ def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = 
 
     out = Path(out)
     origin = provenance(run.plan.station.name, run.plan.name, device_id)
-    station = run.plan.station
-    why = ("the station's site says `earth_rate: false`" if not station.site.earth_rate else
-           f"the station's azimuth sigma ({math.degrees(float(station.azimuth_sigma)):.3g} deg) leaves its direction "
-           "unknown")
-    notes = () if station.models_earth_rate else (
+    why = run.plan.station.earth_rate_omission
+    notes = () if why is None else (
         f"{why}: the references leave out the earth rate (15.04 deg/h; its component along each gyro axis goes "
         "into that gyro's bias, and a gyro K cannot use it).",)
 

@@ -132,6 +132,9 @@ def cmd_calibrate(args) -> int:
                          deviation_priors=not args.no_deviation_priors, progress=args.progress, force=args.force,
                          weighting=args.weights)
     calibration, report = write_outputs(run, args.out, args.device_id, plots=args.plots)
+    for name, why in (run.joint.held if run.joint is not None else {}).items():
+        print(f"fixturegen: --estimate-deviations: {name} is held at the station's value, not estimated: {why}",
+              file=sys.stderr)
     print(summary_text(run.result))
     print(f"wrote {calibration} and {report}")
     return EXIT_OK

@@ -170,7 +170,17 @@ class Station(_Measured):
         """Whether calibration references include the earth rate: not when the site says `earth_rate: false`,
         nor when the azimuth is unknown (sigma of EARTH_RATE_AZIMUTH_SIGMA or more: the earth rate's horizontal
         part could point anywhere)."""
-        return self.site.earth_rate and float(self.azimuth_sigma) < EARTH_RATE_AZIMUTH_SIGMA
+        return self.earth_rate_omission is None
+
+    @property
+    def earth_rate_omission(self) -> str | None:
+        """Why calibration references leave out the earth rate, in words for a report; None when they include it."""
+        if not self.site.earth_rate:
+            return "the station's site says `earth_rate: false`"
+        if float(self.azimuth_sigma) >= EARTH_RATE_AZIMUTH_SIGMA:
+            return (f"the station's azimuth sigma ({math.degrees(float(self.azimuth_sigma)):.3g} deg) leaves its "
+                    "direction unknown")
+        return None
 
 
 #: An azimuth this uncertain (rad, 30 deg) leaves the earth rate's horizontal direction unknown.

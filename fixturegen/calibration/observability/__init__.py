@@ -13,16 +13,20 @@ at zero (they are small, ~1e-3), is
   frame (every deviation of a single-mounting fixture is one) changes the references by `-phi x f`,
   which a full 9-term K absorbs as `delta_K = -[phi x]` (docs/calibration.md).
 * What is not absorbed is observable; its Cramer-Rao sigma follows from `(J^T W J)^-1`.
+* A parameter whose column of `G` is zero is seen by nothing: the table azimuth when the station's references
+  leave out the earth rate (gravity is along the vertical the azimuth turns about). It is left out of the
+  rank and null space (`unobservable_parameters`), and the joint estimate holds it at its prior.
 
 The same binned residuals, with CasADi references, drive the joint (Gauss-Newton) estimation of the
 coefficients, the deviations and the azimuth, with the station file's measurements as priors.
 """
 
-from .analysis import IdentifiabilityReport, StationParameterFinding, analyse
+from .analysis import IdentifiabilityReport, StationParameterFinding, analyse, unobservable_parameters
 from .bins import Bins, bins_from_plan, bins_from_segments
 from .functions import PlanFunctions, StationFunctions, as_plan_functions, rotation_vector, turn_axis
 from .joint import JointProblem, JointResult, estimate_jointly, estimate_jointly_from_bins, prior_mask
 
 __all__ = ["Bins", "IdentifiabilityReport", "JointProblem", "JointResult", "PlanFunctions", "StationFunctions",
            "StationParameterFinding", "analyse", "as_plan_functions", "bins_from_plan", "bins_from_segments",
-           "estimate_jointly", "estimate_jointly_from_bins", "prior_mask", "rotation_vector", "turn_axis"]
+           "estimate_jointly", "estimate_jointly_from_bins", "prior_mask", "rotation_vector", "turn_axis",
+           "unobservable_parameters"]

@@ -87,9 +87,14 @@ class StationParameterFinding:
     #: rad, Cramer-Rao sigma with every coefficient *and every other station parameter* free, no prior;
     #: inf when the parameter has a component along an unobservable direction.
     joint_sigma: float = np.inf
+    #: Why nothing in the data depends on the parameter (its column of G is zero), when so: it is then left out
+    #: of the rank and null space, and the joint estimate holds it at the station's value.
+    unobservable_because: str = ""
 
     @property
     def verdict(self) -> str:
+        if self.unobservable_because:
+            return "unobservable, left out of the analysis"
         if self.absorbed_fraction > 1 - 1e-6:
             return "absorbed"
         if not np.isfinite(self.joint_sigma) and np.isfinite(self.crb_sigma):
@@ -163,20 +168,34 @@ class IdentifiabilityReport:
         return out
 
     def text(self) -> str:
+        analysed = [f.name for f in self.findings if not f.unobservable_because]
+        left_out = [f.name for f in self.findings if f.unobservable_because]
         lines = [f"Identifiability: {len(self.coefficient_names)} sensor coefficients "
-                 f"({_model_phrase(self.model)}) and station parameters {', '.join(self.parameter_names)}.",
-                 f"Rank of the whitened Jacobian: {self.rank} of {len(self.coefficient_names) + len(self.parameter_names)}.",
+                 f"({_model_phrase(self.model)}) and station parameters {', '.join(analysed) or 'none'}"
+                 + (f"; left out, as nothing in the data depends on them: {', '.join(left_out)}." if left_out else "."),
+                 f"Rank of the whitened Jacobian: {self.rank} of {len(self.coefficient_names) + len(analysed)}.",
                  f"Tests per triad: {self.bins.triad_counts()}.", ""]
         multiple = len(self.functions.mountings) > 1
         if multiple:
             lines[1:1] = _mounting_lines(self.functions)
         for finding in self.findings:
+            if finding.unobservable_because:
+                lines.append(f"- {finding.name}: {finding.verdict}: {finding.unobservable_because}. It keeps the "
+                             f"station's value (measured to {finding.prior_sigma / ARCSEC:.3g} arcsec); a joint "
+                             "estimate holds it there.")
+                continue
             top = ", ".join(f"{name} {value * ARCSEC:+.3g}/arcsec" for name, value in finding.absorbed_into[:4])
             crb = "inf" if not np.isfinite(finding.crb_sigma) else f"{finding.crb_sigma / ARCSEC:.3g} arcsec"
             joint = "inf" if not np.isfinite(finding.joint_sigma) else f"{finding.joint_sigma / ARCSEC:.3g} arcsec"
             lines.append(f"- {finding.name}: {finding.verdict}; {100 * finding.absorbed_fraction:.4g}% of its signature "
                          f"is explained by the coefficients ({top}); Cramer-Rao sigma {crb} alone, {joint} with every "
                          f"station parameter free (measured to {finding.prior_sigma / ARCSEC:.3g} arcsec).")
+        azimuth = self.findings[-1]
+        if not azimuth.unobservable_because and _earth_rate_omission(self.functions):
+            lines.append(f"- Without the earth rate ({_earth_rate_omission(self.functions)}), {azimuth.name} reaches the "
+                         "references only through the specific force: the station's chain turns the table about an "
+                         "axis that is not the vertical (e.g. a base that is not level), so the accelerometers see "
+                         f"{azimuth.name} only together with that tilt.")
         if self.null_directions:
             lines.append("")
             lines.append("Directions the data cannot see (null space of the Jacobian):")
@@ -278,6 +297,39 @@ def _gauge_explanation(model: CalibrationModel, functions: PlanFunctions | None 
     return text
 
 
+def _unobservable(functions: PlanFunctions, G: np.ndarray) -> dict[str, str]:
+    """Station parameters whose column of the whitened G is zero, i.e. nothing the tests measure depends on
+    them, with why (name -> reason): the table azimuth when the references leave out the earth rate, or any
+    parameter the tests' references happen not to depend on at the analysis point."""
+    scale = np.abs(G).max(initial=0.0)
+    hidden = {}
+    for k, name in enumerate(functions.parameter_names):
+        if np.abs(G[:, k]).max(initial=0.0) > 1e-12 * scale:
+            continue
+        if k == len(functions.parameter_names) - 1 and _earth_rate_omission(functions):
+            hidden[name] = (f"{_earth_rate_omission(functions)}, so the references leave out the earth rate; "
+                            "without it nothing the INS senses depends on the table azimuth: the gyros see only the "
+                            "table's turns, the accelerometers only gravity, which lies along the axis the azimuth "
+                            "turns the table about (the vertical, where the base is level)")
+        else:
+            hidden[name] = "no reference of the plan's tests depends on it at the analysis point"
+    return hidden
+
+
+def _earth_rate_omission(functions: PlanFunctions) -> str | None:
+    """Station.earth_rate_omission of the plan's station (every mounting shares its site and azimuth)."""
+    return next(iter(functions.mountings.values())).derivation.station.earth_rate_omission
+
+
+def unobservable_parameters(functions: StationFunctions | PlanFunctions, bins: Bins, model: CalibrationModel,
+                            noise: NoiseDensities, parameters: np.ndarray | None = None) -> dict[str, str]:
+    """The station parameters nothing in these bins depends on at `parameters` (default: the measured
+    values), name -> why; `analyse` leaves them out and the joint estimate holds them at their prior."""
+    functions = as_plan_functions(functions)
+    parameters = functions.measured if parameters is None else np.asarray(parameters, float)
+    return _unobservable(functions, _bin_design(functions, bins, model, parameters, noise)[1])
+
+
 def analyse(functions: StationFunctions, bins: Bins, model: CalibrationModel, noise: NoiseDensities,
             parameters: np.ndarray | None = None, tolerance: float = 1e-9) -> IdentifiabilityReport:
     """Rank, null space and absorption of the station parameters for a plan (its bins) and a model."""
@@ -287,28 +339,36 @@ def analyse(functions: StationFunctions, bins: Bins, model: CalibrationModel, no
     labels = coefficient_labels(model)
     coefficient_names = [f"{triad}.{name}" for triad, name, _ in labels]
     names = coefficient_names + functions.parameter_names
-    J = np.hstack([H, Gp])
+    hidden = _unobservable(functions, Gp)
+    n_coefficients = len(coefficient_names)
+    # The columns analysed: every coefficient and each station parameter something in the data depends on.
+    columns = np.array([k for k, name in enumerate(names) if name not in hidden])
+    J = np.hstack([H, Gp])[:, columns]
     norms = np.linalg.norm(J, axis=0)
     norms[norms == 0] = 1.0
     _, raw_singular, vt = np.linalg.svd(J / norms, full_matrices=False)
     singular = raw_singular / raw_singular[0]
     rank = int(np.sum(singular > tolerance ** 0.5))
     null_directions, null_vectors = [], []
-    for vector in vt[rank:]:
-        vector = vector / norms  # back to physical units (per unit of each column's parameter)
+    for part in vt[rank:]:
+        vector = np.zeros(len(names))
+        vector[columns] = part / norms  # back to physical units (per unit of each column's parameter)
         vector = vector / np.max(np.abs(vector))
         null_vectors.append(vector)
         order = np.argsort(-np.abs(vector))
         null_directions.append([(names[k], float(vector[k])) for k in order if abs(vector[k]) > 1e-3][:8])
     # Cramer-Rao covariance with every coefficient and station parameter free (no priors), on the
     # observable subspace: a parameter with a component in the null space has no finite sigma.
-    n_coefficients = len(coefficient_names)
     observable_cov = (vt[:rank].T / raw_singular[:rank] ** 2) @ vt[:rank]
     null_basis = vt[rank:]
     absorption, *_ = np.linalg.lstsq(H, Gp, rcond=None)
     explained = H @ absorption
     findings = []
     for k, name in enumerate(functions.parameter_names):
+        if name in hidden:
+            findings.append(StationParameterFinding(name, "rad", 0.0, [], np.inf, float(functions.prior_sigma[k]),
+                                                    np.inf, hidden[name]))
+            continue
         column = Gp[:, k]
         norm = np.linalg.norm(column)
         fraction = 1.0 if norm == 0 else 1.0 - np.linalg.norm(column - explained[:, k]) / norm
@@ -319,7 +379,7 @@ def analyse(functions: StationFunctions, bins: Bins, model: CalibrationModel, no
         # coefficient free: the part of its whitened column the coefficients cannot explain.
         unexplained = np.linalg.norm(column - explained[:, k])
         crb = np.inf if unexplained <= 1e-6 * max(norm, 1e-300) else 1.0 / unexplained
-        column_index = n_coefficients + k
+        column_index = int(np.flatnonzero(columns == n_coefficients + k)[0])
         in_null = np.linalg.norm(null_basis[:, column_index]) if null_basis.size else 0.0
         joint = np.inf if in_null > 1e-6 else float(np.sqrt(observable_cov[column_index, column_index])
                                                       / norms[column_index])

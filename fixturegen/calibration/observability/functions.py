@@ -43,7 +43,8 @@ class StationFunctions(_StationParameters):
 
     Station parameters, in order: the fixture's deviations, then the table azimuth `A` (rad). Latitude
     and gravity are fixed at the station's values. w includes the table rates:
-    `w = w_B + tilt_rate * rate_axes['tilt'] + index_rate * rate_axes['index']`.
+    `w = w_B + tilt_rate * rate_axes['tilt'] + index_rate * rate_axes['index']`, without the earth rate
+    `w_B` where the station's calibration references leave it out (`models_earth_rate`, as segments.py does).
     """
 
     def __init__(self, derivation: StationDerivation):
@@ -59,8 +60,10 @@ class StationFunctions(_StationParameters):
         station = derivation.station
         self.prior_sigma = np.array([float(d.sigma) for d in station.deviations] + [float(station.azimuth_sigma)])
         fixed = {LAT: float(nominal[LAT]), G: float(nominal[G])}
-        angular = (derivation.w_B + TILT_RATE * derivation.rate_axes["tilt"]
-                   + INDEX_RATE * derivation.rate_axes["index"])
+        self.models_earth_rate = station.models_earth_rate
+        angular = TILT_RATE * derivation.rate_axes["tilt"] + INDEX_RATE * derivation.rate_axes["index"]
+        if self.models_earth_rate:
+            angular = derivation.w_B + angular
         self._expressions = [e.subs(fixed) for e in [*derivation.f_B, *angular]]
         self._arguments = [TILT, INDEX, TILT_RATE, INDEX_RATE, *self.parameter_symbols]
         self._numpy = NumpyFunction.lambdify(self._arguments, self._expressions)

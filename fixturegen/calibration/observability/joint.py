@@ -13,7 +13,7 @@ from ..estimator import (TRIADS, CalibrationModel, CalibrationResult, NoiseDensi
 from ...units import ARCSEC
 
 # --- reference functions ---------------------------------------------------------------------------
-from .analysis import coefficient_labels
+from .analysis import coefficient_labels, unobservable_parameters
 from .bins import Bins, bins_from_segments
 from .functions import PlanFunctions, StationFunctions, as_plan_functions
 
@@ -41,6 +41,9 @@ class JointResult:
     #: the sigmas of white noise alone (before sigma_scale)
     white_parameter_sigma: np.ndarray | None = None
     white_coefficient_sigma: dict[str, np.ndarray] | None = None
+    #: station parameters nothing in the data depends on (analysis.unobservable_parameters), name -> why: held at
+    #: the station's value by their prior, not estimated (their posterior is their prior)
+    held: dict[str, str] = field(default_factory=dict)
 
     def text(self) -> str:
         lines = ["| parameter | measured (prior) | estimate | posterior sigma | prior sigma | shift / prior sigma |",
@@ -48,8 +51,14 @@ class JointResult:
         used = np.ones(len(self.parameter_names), bool) if self.prior_used is None else self.prior_used
         for name, p0, p, s, s0, u in zip(self.parameter_names, self.prior, self.parameters, self.parameter_sigma,
                                          self.prior_sigma, used):
+            if name in self.held:
+                lines.append(f"| {name} | {p0 / ARCSEC:.2f} arcsec | not estimated: held at the measured value | - | "
+                             f"{s0 / ARCSEC:.3g} arcsec | - |")
+                continue
             lines.append(f"| {name} | {p0 / ARCSEC:.2f} arcsec{'' if u else ' (not used)'} | {p / ARCSEC:.2f} arcsec | "
                          f"{s / ARCSEC:.3g} arcsec | {s0 / ARCSEC:.3g} arcsec | {(p - p0) / s0:+.2f} |")
+        for name, why in self.held.items():
+            lines.append(f"\n{name} is not estimated: {why}.")
         lines.append(f"\nGauss-Newton iterations: {self.iterations}; whitened data cost {self.data_cost:.1f} "
                      f"for {self.degrees_of_freedom} degrees of freedom.")
         if self.scatter:
@@ -101,12 +110,16 @@ def estimate_jointly(segments: Sequence[SegmentLike], functions: StationFunction
 class JointProblem:
     """The whitened residual vector of joint estimation and its CasADi Jacobian, for one set of bins
     (node states and mountings); the measured bin means are an input, so one problem serves many
-    Monte Carlo draws."""
+    Monte Carlo draws. A station parameter nothing in the bins depends on (`held`, name -> why; e.g. the
+    azimuth without the earth rate) keeps its prior whatever `prior_mask` says: without it the problem is
+    singular there, and the pseudo-inverse would give it a sigma of zero."""
 
     def __init__(self, bins: Bins, functions: PlanFunctions, model: CalibrationModel, noise: NoiseDensities,
                  prior_mask: np.ndarray):
         import casadi as ca
 
+        self.held = unobservable_parameters(functions, bins, model, noise)
+        prior_mask = np.asarray(prior_mask, bool) | np.isin(functions.parameter_names, list(self.held))
         labels = coefficient_labels(model)
         q = len(functions.parameter_names)
         self.n_coefficients, self.n_bins = len(labels), bins.node_tilt.shape[0]
@@ -197,8 +210,10 @@ def estimate_jointly_from_bins(bins: Bins, functions: StationFunctions | PlanFun
     functions = as_plan_functions(functions)
     if noise is None:
         raise ValueError("estimate_jointly_from_bins needs the noise densities")
-    mask = prior_mask(functions, use_priors)
-    problem = problem or JointProblem(bins, functions, model, noise, mask)
+    requested = prior_mask(functions, use_priors)
+    problem = problem or JointProblem(bins, functions, model, noise, requested)
+    held = problem.held
+    mask = requested | np.isin(functions.parameter_names, list(held))
     labels = coefficient_labels(model)
     x_value = np.concatenate([np.zeros(len(labels)) if coefficients is None else np.asarray(coefficients, float),
                               functions.measured if parameters is None else np.asarray(parameters, float)])
@@ -228,7 +243,7 @@ def estimate_jointly_from_bins(bins: Bins, functions: StationFunctions | PlanFun
     result = JointResult(functions.parameter_names, x_value[len(labels):], sigma[len(labels):],
                          functions.measured.copy(), functions.prior_sigma.copy(), out_coefficients, coefficient_sigma,
                          iterations, float(r @ r), float(r[:data_rows] @ r[:data_rows]), data_rows - len(labels), mask,
-                         scales, scatter, white_sigma[len(labels):], white_coefficient_sigma)
+                         scales, scatter, white_sigma[len(labels):], white_coefficient_sigma, held)
     return result
 
 
