@@ -64,13 +64,6 @@ def test_plan_two_typos_each_named(tmp_path):
         "rename 'staton:' to 'station:'; rename 'sample_rat:' to 'sample_rate:'")
 
 
-def test_plan_kind_mistyped(tmp_path):
-    plan = rewrite(PLANS / "standard_flat.yaml", tmp_path, ("kind: plan", "kidn: plan"))
-    line = line_of(plan, "kidn:")
-    assert error_of(load_plan, plan) == (f"{plan}:{line}:1: missing key 'kind' -- did you mean the key 'kidn' at line "
-                                         f"{line}?; rename 'kidn:' to 'kind:'")
-
-
 def test_station_azimuth_mistyped(tmp_path):
     station = rewrite(STATIONS / "flat.yaml", tmp_path, ("\nazimuth:", "\nazimut:"))
     assert error_of(load, station) == (
@@ -102,37 +95,29 @@ def test_fixture_deviation_value_mistyped(tmp_path):
         f"key 'valeu' at line {line_of(fixture, '    valeu:')}?; rename 'valeu:' to 'value:'")
 
 
-def test_fixture_chain_mistyped(tmp_path):
-    fixture = rewrite(FIXTURES / "fixtures" / "flat.yaml", tmp_path, ("\nchain:", "\nchian:"))
-    assert error_of(load, fixture) == (
-        f"{fixture}:{line_of(fixture, 'kind:')}:1: missing key 'chain' -- did you mean the key 'chian' at line "
-        f"{line_of(fixture, 'chian:')}?; rename 'chian:' to 'chain:'")
+@pytest.mark.parametrize("source, typo", [("fixtures/flat.yaml", "chian"), ("turntables/two_axis.yaml", "chains")])
+def test_chain_mistyped(tmp_path, source, typo):
+    path = rewrite(FIXTURES / source, tmp_path, ("\nchain:", f"\n{typo}:"))
+    assert error_of(load, path) == (
+        f"{path}:{line_of(path, 'kind:')}:1: missing key 'chain' -- did you mean the key '{typo}' at line "
+        f"{line_of(path, typo + ':')}?; rename '{typo}:' to 'chain:'")
 
 
-def test_turntable_chain_mistyped(tmp_path):
-    turntable = rewrite(FIXTURES / "turntables" / "two_axis.yaml", tmp_path, ("\nchain:", "\nchains:"))
-    assert error_of(load, turntable) == (
-        f"{turntable}:{line_of(turntable, 'kind:')}:1: missing key 'chain' -- did you mean the key 'chains' at line "
-        f"{line_of(turntable, 'chains:')}?; rename 'chains:' to 'chain:'")
-
-
-def test_turntable_kind_mistyped(tmp_path):
-    turntable = rewrite(FIXTURES / "turntables" / "two_axis.yaml", tmp_path, ("kind: turntable", "knd: turntable"))
-    line = line_of(turntable, "knd:")
-    assert error_of(load, turntable) == (f"{turntable}:{line}:1: missing key 'kind' -- did you mean the key 'knd' at "
-                                         f"line {line}?; rename 'knd:' to 'kind:'")
+@pytest.mark.parametrize("source, loader, typo", [("turntables/two_axis.yaml", load, "knd"),
+                                                  ("truth/industrial.yaml", load_truth, "kin"),
+                                                  ("plans/standard_flat.yaml", load_plan, "kidn")])
+def test_kind_mistyped(tmp_path, source, loader, typo):
+    """`kind` is checked before the schema (it picks the schema): its typo is named there too."""
+    kind = (FIXTURES / source).parent.name.rstrip("s")  # the folder names the kind: plans, truth, turntables
+    path = rewrite(FIXTURES / source, tmp_path, (f"kind: {kind}", f"{typo}: {kind}"))
+    line = line_of(path, f"{typo}:")
+    assert error_of(loader, path) == (f"{path}:{line}:1: missing key 'kind' -- did you mean the key '{typo}' at line "
+                                      f"{line}?; rename '{typo}:' to 'kind:'")
 
 
 def test_kind_missing_without_typo_keeps_the_valid_kinds(tmp_path):
     turntable = rewrite(FIXTURES / "turntables" / "two_axis.yaml", tmp_path, ("kind: turntable\n", ""))
     assert error_of(load, turntable).endswith(": missing key 'kind'; valid kinds: turntable, fixture, station")
-
-
-def test_truth_kind_mistyped(tmp_path):
-    truth = rewrite(FIXTURES / "truth" / "industrial.yaml", tmp_path, ("kind: truth", "kin: truth"))
-    line = line_of(truth, "kin:")
-    assert error_of(load_truth, truth) == (f"{truth}:{line}:1: missing key 'kind' -- did you mean the key 'kin' at "
-                                           f"line {line}?; rename 'kin:' to 'kind:'")
 
 
 def test_cli_exit_2_with_the_hint(run_cli, tmp_path):
