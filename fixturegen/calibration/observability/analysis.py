@@ -318,7 +318,7 @@ def _unobservable(functions: PlanFunctions, G: np.ndarray) -> dict[str, str]:
 
 def _earth_rate_omission(functions: PlanFunctions) -> str | None:
     """Station.earth_rate_omission of the plan's station (every mounting shares its site and azimuth)."""
-    return next(iter(functions.mountings.values())).derivation.station.earth_rate_omission
+    return next(iter(functions.mountings.values())).earth_rate_omission
 
 
 def unobservable_parameters(functions: StationFunctions | PlanFunctions, bins: Bins, model: CalibrationModel,

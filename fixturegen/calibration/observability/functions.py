@@ -60,7 +60,8 @@ class StationFunctions(_StationParameters):
         station = derivation.station
         self.prior_sigma = np.array([float(d.sigma) for d in station.deviations] + [float(station.azimuth_sigma)])
         fixed = {LAT: float(nominal[LAT]), G: float(nominal[G])}
-        self.models_earth_rate = station.models_earth_rate
+        self.earth_rate_omission = station.earth_rate_omission  # why the references leave it out, or None
+        self.models_earth_rate = self.earth_rate_omission is None
         angular = TILT_RATE * derivation.rate_axes["tilt"] + INDEX_RATE * derivation.rate_axes["index"]
         if self.models_earth_rate:
             angular = derivation.w_B + angular
