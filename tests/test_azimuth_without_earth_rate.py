@@ -174,3 +174,21 @@ def test_calibrate_estimate_deviations_holds_the_azimuth(tmp_path, run_cli):
     assert "| A | 0.00 arcsec | not estimated: held at the measured value | - | 6.48e+05 arcsec | - |" in report
     assert "A is not estimated: the station's site says `earth_rate: false`" in report
     assert "left out, as nothing in the data depends on them: A." in report
+
+
+def test_the_compiled_plan_says_the_same(tmp_path, run_cli):
+    """The second calibrate reads the compiled plan (a StationSummary, no sympy): the same report, with the
+    earth-rate note and the azimuth left out."""
+    from fixturegen.calibration.compiled import entry_path
+
+    log = write_session(tmp_path, hand=0.0, encoders=True)
+    assert run_cli("import", log, "--columns", tmp_path / "columns.yaml", "--out", tmp_path / "recording.npz")[0] == 0
+    reports = []
+    for out in ("first", "second"):
+        status, _, err = run_cli("calibrate", EXAMPLE / "plan.yaml", tmp_path / "recording.npz", "--out", tmp_path / out)
+        assert status == 0, err
+        assert entry_path(EXAMPLE / "plan.yaml").is_file()
+        reports.append((tmp_path / out / "report.md").read_text())
+    assert reports[0] == reports[1]
+    assert "**Note:** the station's site says `earth_rate: false`: the references leave out the earth rate" in reports[1]
+    assert "left out, as nothing in the data depends on them: A." in reports[1]

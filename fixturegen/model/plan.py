@@ -199,6 +199,7 @@ class StationSummary:
     site: SiteSummary
     azimuth_sigma: float
     models_earth_rate: bool
+    earth_rate_omission: str | None = None  # Station.earth_rate_omission: why the references leave it out
 
     def source_hash(self) -> str:
         return self.hash
@@ -228,7 +229,7 @@ def numeric_plan(plan: Plan) -> Plan:
     station = plan.station
     summary = StationSummary(station.name, Path(station.path), tuple(Path(p) for p in station.sources),
                              station.source_hash(), fixture(station.fixture), SiteSummary(bool(station.site.earth_rate)),
-                             float(station.azimuth_sigma), bool(station.models_earth_rate))
+                             float(station.azimuth_sigma), bool(station.models_earth_rate), station.earth_rate_omission)
     mountings = {name: dataclasses.replace(
         m, fixture=fixture(m.fixture), deviations={k: float(v) for k, v in m.deviations.items()},
         rotation_chain=tuple(NumericRotation(step.axis, float(step.angle)) for step in m.rotation_chain))
