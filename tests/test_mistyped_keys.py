@@ -127,3 +127,16 @@ def test_cli_exit_2_with_the_hint(run_cli, tmp_path):
     assert status == 2 and out == "" and "Traceback" not in err
     assert f"missing key 'sample_rate' -- did you mean the key 'sample_rat' at line {line_of(plan, 'sample_rat:')}?" in err
     assert not (tmp_path / "run").exists()
+
+
+def test_an_optional_key_mistyped_beside_a_missing_one_is_named_too(tmp_path):
+    """The missing key's error stands first in the file; it names the mapping's unknown keys as well, with the
+    key meant where one is close, instead of hiding them until the missing key is added."""
+    plan = rewrite(PLANS / "standard_flat.yaml", tmp_path, ("\ndescription: >", "\ndescripton: >"),
+                   ("station: ../stations/flat.yaml\n", "station: ../stations/flat.yaml\nseed: 3\n"),
+                   ("sample_rate: 200 Hz\n", ""))
+    assert error_of(load_plan, plan) == (
+        f"{plan}:{line_of(plan, 'kind:')}:1: missing key 'sample_rate'; unknown key 'descripton' at line "
+        f"{line_of(plan, 'descripton:')} -- did you mean 'description'?; unknown key 'seed' at line "
+        f"{line_of(plan, 'seed:')}; add 'sample_rate:'; valid keys here: description, kind, model, mountings, name, "
+        "sample_rate, station, tests")

@@ -265,7 +265,7 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
         container = target or node
         # Without `properties` (a branch of a oneOf) every given key may be valid: none is taken for a typo.
         allowed = schema.get("properties") or list(container.data)
-        return _missing_keys(container, schema.get("required", []), allowed)
+        return _missing_keys(container, schema.get("required", []), allowed, others=bool(schema.get("properties")))
     if "propertyNames" in error.relative_schema_path:
         container = target or node
         bad = [k for k in container.data if k not in ("x", "y", "z")]
@@ -300,11 +300,14 @@ _MISSING_KEY_HINTS = {"value": "give the measured value with a unit, e.g. 'value
                       "sign_convention": "say in words which way is positive"}
 
 
-def _missing_keys(container: _Node, required, allowed, hints: dict[str, str] | None = None) -> FixtureError:
+def _missing_keys(container: _Node, required, allowed, hints: dict[str, str] | None = None,
+                  others: bool = False) -> FixtureError:
     """Every `required` key the mapping lacks, in that order, each with the key of the mapping that is not in
     `allowed` and was probably mistyped for it: `missing key 'sample_rate' -- did you mean the key 'sample_rat'
     at line 12?`. All of them in one message, so that a second missing key does not hide the typo of the first.
-    `hints`: what to write for a missing key without a typo (default: _MISSING_KEY_HINTS, else 'add KEY:')."""
+    `hints`: what to write for a missing key without a typo (default: _MISSING_KEY_HINTS, else 'add KEY:').
+    `others`: also name the mapping's other keys not in `allowed` (`unknown key 'descripton' at line 7 -- did
+    you mean 'description'?`), which the missing keys' error, standing first, would hide."""
     unknown = [k for k in container.data if k not in allowed]
     problems, valid = [], []
     for missing in (k for k in required if k not in container.data):
@@ -317,6 +320,13 @@ def _missing_keys(container: _Node, required, allowed, hints: dict[str, str] | N
         problems.append(f"missing key {missing!r} -- did you mean the key {typo!r} at line "
                         f"{container.key_location(typo).line}?")
         valid.append(f"rename '{typo}:' to '{missing}:'")
+    if others and unknown:
+        absent = [k for k in allowed if k not in container.data]  # a key already given is not what was meant
+        for key in unknown:
+            close = difflib.get_close_matches(str(key), absent, n=1, cutoff=0.6)
+            problems.append(f"unknown key {key!r} at line {container.key_location(key).line}"
+                            + (f" -- did you mean {close[0]!r}?" if close else ""))
+        valid.append(f"valid keys here: {', '.join(sorted(allowed))}")
     return FixtureError(container.here(), "; ".join(problems), "; ".join(valid))
 
 
