@@ -118,3 +118,47 @@ def test_station_deviation_named_like_the_turntables(folder):
         f"(at {TABLE}:{line_of(TABLE, '  - name: nonorth')}:5): one name cannot stand for two angles; rename one of "
         f"them in its file (station.yaml or {TABLE}); the turntable's, the station's and the fixture's deviations "
         "need distinct names")
+
+
+def test_a_mounting_on_another_fixture_shares_the_tables_deviations(folder):
+    """The mirror image of the clash: the table's deviations are one set of angles for every mounting (one table),
+    so the identifiability and the joint estimate have one parameter each, not one per mounting (before:
+    `second.nonorth`, `second.level_n`, `second.level_e` besides `nonorth`, `level_n`, `level_e`)."""
+    import numpy as np
+
+    from fixturegen.calibration.observability import PlanFunctions
+    from fixturegen.calibration.reference import ReferenceModel
+    from fixturegen.derivation.derive import derive_mounting
+
+    renamed_fixture(folder, "beta")
+    plan = load_plan(plan_with_mounting(folder))
+    functions = PlanFunctions.from_plan(plan)
+    assert functions.parameter_names == ["nonorth", "level_n", "level_e", "alpha", "second.beta", "A"]
+    # Moving a table deviation moves both mountings' references as their own derivations say.
+    rng = np.random.default_rng(5)
+    tilt, index = rng.uniform(-3, 3, (2, 50))
+    step = functions.measured.copy()
+    step[0] += 40 * 3.141592653589793 / 180 / 3600  # nonorth + 40 arcsec
+    for name, own in (("default", "alpha"), ("second", "beta")):
+        values = dict(zip(["nonorth", "level_n", "level_e", own], functions.local(step, name)[:-1]))
+        want, _ = ReferenceModel(derive_mounting(plan, name), values, functions="lambdify").static(tilt, index)
+        got, _ = functions.references(tilt, index, 0.0, 0.0, step, mounting=name)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_the_truths_table_deviations_hold_on_another_fixture(folder):
+    """The simulator's side: a truth's `station.deviations` of the table (here nonorth) apply to a mounting on
+    another fixture too; before, that mounting kept the measured 12 arcsec while the default one had the truth's."""
+    from fixturegen.calibration.simulate import load_truth, true_deviations
+
+    renamed_fixture(folder, "beta")
+    plan = load_plan(plan_with_mounting(folder))
+    truth = folder / "truth.yaml"
+    truth.write_text((FIXTURES / "truth" / "industrial.yaml").read_text().rstrip("\n")
+                     + "\nstation:\n  deviations: {nonorth: 20 arcsec, alpha: 2.1 deg}\n")
+    truth = load_truth(truth)
+    arcsec = 3.141592653589793 / 180 / 3600
+    assert true_deviations(plan, truth, "default")["nonorth"] == pytest.approx(20 * arcsec)
+    second = true_deviations(plan, truth, "second")
+    assert second["nonorth"] == pytest.approx(20 * arcsec) and second["level_n"] == pytest.approx(8 * arcsec)
+    assert "alpha" not in second and second["beta"] == pytest.approx(7200 * arcsec)  # its fixture's own: declared

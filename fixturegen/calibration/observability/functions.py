@@ -61,6 +61,8 @@ class StationFunctions(_StationParameters):
         self.prior_sigma = np.array([float(d.sigma) for d in station.deviations] + [float(station.azimuth_sigma)])
         fixed = {LAT: float(nominal[LAT]), G: float(nominal[G])}
         self.earth_rate_omission = station.earth_rate_omission  # why the references leave it out, or None
+        #: The first deviations are the table's (turntable, then station file), the same in every mounting.
+        self.table_deviation_count = len(station.turntable.deviations) + len(station.own_deviations)
         self.models_earth_rate = self.earth_rate_omission is None
         angular = TILT_RATE * derivation.rate_axes["tilt"] + INDEX_RATE * derivation.rate_axes["index"]
         if self.models_earth_rate:
@@ -146,9 +148,10 @@ class PlanFunctions(_StationParameters):
     A mounting sees its fixture's derivation (StationFunctions) at its own slice of the parameters, turned
     by its `C_X^S`: `f_S = C_X^S f_X(p_m)`. Mountings on the station's fixture that declare no deviations of
     their own share the default mounting's deviations (the INS turned on the same fixture); a mounting on
-    another fixture, or one that declares deviations (a refitted fixture), has its own, named
-    `<mounting>.<deviation>`. The table azimuth `A` is one parameter, last. The sensor coefficients are
-    shared by every mounting (one INS).
+    another fixture, or one that declares deviations (a refitted fixture), has its own fixture deviations,
+    named `<mounting>.<deviation>`. The table's deviations (turntable and station files) are one set, shared
+    by every mounting: it is one table. The table azimuth `A` is one parameter, last. The sensor coefficients
+    are shared by every mounting (one INS).
     """
 
     def __init__(self, mountings: dict[str, tuple[StationFunctions, np.ndarray, str]],
@@ -164,18 +167,21 @@ class PlanFunctions(_StationParameters):
         self.rotations = {name: np.asarray(rotation, float) for name, (_, rotation, _) in mountings.items()}
         self.groups = {name: group for name, (_, _, group) in mountings.items()}
         self.descriptions = dict(descriptions or {})
-        names, values, sigmas, self._index, group_offset = [], [], [], {}, {}
+        names, values, sigmas, self._index, group_columns = [], [], [], {}, {}
         for name, (functions, _, group) in mountings.items():
-            if group not in group_offset:
-                group_offset[group] = len(names)
-                deviations = functions.parameter_names[:-1]
+            if group not in group_columns:
                 declared = (measured or {}).get(group, {})
-                for k, deviation in enumerate(deviations):
-                    names.append(deviation if group == DEFAULT_MOUNTING else f"{group}.{deviation}")
-                    values.append(float(declared.get(deviation, functions.measured[k])))
-                    sigmas.append(float(functions.prior_sigma[k]))
-            count = functions.deviation_count
-            self._index[name] = np.array([*range(group_offset[group], group_offset[group] + count), -1])
+                table = getattr(functions, "table_deviation_count", 0)
+                columns = []
+                for k, deviation in enumerate(functions.parameter_names[:-1]):
+                    key = deviation if group == DEFAULT_MOUNTING or k < table else f"{group}.{deviation}"
+                    if key not in names:  # a table deviation: made by the first group, shared by the others
+                        names.append(key)
+                        values.append(float(declared.get(deviation, functions.measured[k])))
+                        sigmas.append(float(functions.prior_sigma[k]))
+                    columns.append(names.index(key))
+                group_columns[group] = columns
+            self._index[name] = np.array([*group_columns[group], -1])
         first = next(iter(mountings.values()))[0]
         names.append(first.parameter_names[-1])
         values.append(float(first.measured[-1]))
