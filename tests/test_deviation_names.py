@@ -162,3 +162,19 @@ def test_the_truths_table_deviations_hold_on_another_fixture(folder):
     second = true_deviations(plan, truth, "second")
     assert second["nonorth"] == pytest.approx(20 * arcsec) and second["level_n"] == pytest.approx(8 * arcsec)
     assert "alpha" not in second and second["beta"] == pytest.approx(7200 * arcsec)  # its fixture's own: declared
+
+
+def test_a_table_deviation_a_mounting_declares_anew_is_its_own(folder):
+    """A plan that declares a table deviation for a mounting (the base re-levelled between mountings) says it
+    differs there: that mounting gets its own parameter with the declared value; the others stay shared."""
+    from fixturegen.calibration.observability import PlanFunctions
+
+    renamed_fixture(folder, "beta")
+    path = plan_with_mounting(folder)
+    path.write_text(path.read_text().replace("    fixture: other.yaml\n",
+                                             "    fixture: other.yaml\n    deviations: {level_n: 3 arcsec}\n"))
+    functions = PlanFunctions.from_plan(load_plan(path))
+    assert functions.parameter_names == ["nonorth", "level_n", "level_e", "alpha", "second.level_n", "second.beta",
+                                         "A"]
+    arcsec = 3.141592653589793 / 180 / 3600
+    assert functions.measured[1] == pytest.approx(8 * arcsec) and functions.measured[4] == pytest.approx(3 * arcsec)

@@ -150,17 +150,18 @@ class PlanFunctions(_StationParameters):
     their own share the default mounting's deviations (the INS turned on the same fixture); a mounting on
     another fixture, or one that declares deviations (a refitted fixture), has its own fixture deviations,
     named `<mounting>.<deviation>`. The table's deviations (turntable and station files) are one set, shared
-    by every mounting: it is one table. The table azimuth `A` is one parameter, last. The sensor coefficients
-    are shared by every mounting (one INS).
+    by every mounting: it is one table, except one a mounting declares anew (the plan says it differs there).
+    The table azimuth `A` is one parameter, last. The sensor coefficients are shared by every mounting (one INS).
     """
 
     def __init__(self, mountings: dict[str, tuple[StationFunctions, np.ndarray, str]],
                  measured: dict[str, dict[str, float]] | None = None,
-                 descriptions: dict[str, str] | None = None):
+                 descriptions: dict[str, str] | None = None, declared: dict[str, Sequence[str]] | None = None):
         """`mountings`: name -> (StationFunctions of its fixture, C_X^S (3x3), parameter group); mountings
         of one group share their deviation parameters (the group named like its first mounting; the
         default mounting's deviations keep their bare names). `measured`: group -> declared deviations (rad),
-        default: the StationFunctions' measured values."""
+        default: the StationFunctions' measured values. `declared`: group -> the deviations its mountings
+        declare (plan `deviations:`), which a table deviation needs to be the group's own."""
         if not mountings:
             raise ValueError("PlanFunctions needs at least one mounting")
         self.mountings = {name: functions for name, (functions, _, _) in mountings.items()}
@@ -170,14 +171,16 @@ class PlanFunctions(_StationParameters):
         names, values, sigmas, self._index, group_columns = [], [], [], {}, {}
         for name, (functions, _, group) in mountings.items():
             if group not in group_columns:
-                declared = (measured or {}).get(group, {})
+                given = (measured or {}).get(group, {})
                 table = getattr(functions, "table_deviation_count", 0)
+                anew = set((declared or {}).get(group, ()))
                 columns = []
                 for k, deviation in enumerate(functions.parameter_names[:-1]):
-                    key = deviation if group == DEFAULT_MOUNTING or k < table else f"{group}.{deviation}"
+                    shared = group == DEFAULT_MOUNTING or (k < table and deviation not in anew)
+                    key = deviation if shared else f"{group}.{deviation}"
                     if key not in names:  # a table deviation: made by the first group, shared by the others
                         names.append(key)
-                        values.append(float(declared.get(deviation, functions.measured[k])))
+                        values.append(float(given.get(deviation, functions.measured[k])))
                         sigmas.append(float(functions.prior_sigma[k]))
                     columns.append(names.index(key))
                 group_columns[group] = columns
@@ -209,7 +212,7 @@ class PlanFunctions(_StationParameters):
             used = {t.mounting or default for t in plan.tests}
             mountings = [name for name in plan.mountings if name in used] or [default]
         cache: dict[int, StationFunctions] = {}
-        entries, measured, descriptions = {}, {}, {}
+        entries, measured, descriptions, declared = {}, {}, {}, {}
         station_fixture = plan.station.fixture
         for name in mountings:
             mounting = plan.mounting(name)
@@ -221,8 +224,9 @@ class PlanFunctions(_StationParameters):
             rotation = mounting.rotation if mounting.rotation_chain else np.eye(3)
             entries[name] = (cache[id(derivation)], rotation, group)
             measured.setdefault(group, dict(mounting.deviations))
+            declared.setdefault(group, tuple(mounting.declared))
             descriptions[name] = mounting.description
-        return cls(entries, measured, descriptions)
+        return cls(entries, measured, descriptions, declared)
 
     @classmethod
     def single(cls, functions: StationFunctions) -> "PlanFunctions":
