@@ -194,10 +194,11 @@ def load_truth(path: str | Path) -> Truth:
 def true_deviations(plan: Plan, truth: Truth, mounting: str | None) -> dict[str, float]:
     """The true deviations of a mounting: the truth file's where it gives them, else the fixture's
     declared values (for the default mounting: the station's measured values). The truth's station
-    deviations of the table (turntable and station files) hold in every mounting, on any fixture: one table."""
+    deviations of the table (turntable and station files) hold in every mounting, on any fixture (one table),
+    unless the plan declares them anew for the mounting."""
     mount = plan.mounting(mounting)
     names = set(mount.deviations)
-    table = {d.name for d in plan.station.turntable.deviations + plan.station.own_deviations}
+    table = {d.name for d in plan.station.turntable.deviations + plan.station.own_deviations} - set(mount.declared)
     given = {name: value for name, value in truth.deviations.items()
              if mount.fixture is plan.station.fixture or name in table}
     where = dict(truth.locations)
