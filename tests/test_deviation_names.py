@@ -178,3 +178,21 @@ def test_a_table_deviation_a_mounting_declares_anew_is_its_own(folder):
                                          "A"]
     arcsec = 3.141592653589793 / 180 / 3600
     assert functions.measured[1] == pytest.approx(8 * arcsec) and functions.measured[4] == pytest.approx(3 * arcsec)
+
+
+def test_a_table_deviation_declared_anew_keeps_its_value_in_the_simulator(folder):
+    from fixturegen.calibration.simulate import load_truth, true_deviations
+
+    renamed_fixture(folder, "beta")
+    path = plan_with_mounting(folder)
+    path.write_text(path.read_text().replace("    fixture: other.yaml\n",
+                                             "    fixture: other.yaml\n    deviations: {level_n: 3 arcsec}\n"))
+    plan = load_plan(path)
+    truth = folder / "truth.yaml"
+    truth.write_text((FIXTURES / "truth" / "industrial.yaml").read_text().rstrip("\n")
+                     + "\nstation:\n  deviations: {level_n: 9 arcsec, level_e: -6 arcsec}\n")
+    truth = load_truth(truth)
+    arcsec = 3.141592653589793 / 180 / 3600
+    default, second = (true_deviations(plan, truth, name) for name in ("default", "second"))
+    assert default["level_n"] == pytest.approx(9 * arcsec) and second["level_n"] == pytest.approx(3 * arcsec)
+    assert default["level_e"] == second["level_e"] == pytest.approx(-6 * arcsec)
