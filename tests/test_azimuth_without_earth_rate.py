@@ -2,7 +2,8 @@
 30 deg or more): the gyros then see only the table's turns and the accelerometers gravity, along the vertical
 the azimuth turns about, so nothing depends on A. Before, the identifiability analysis and the joint estimate
 kept the earth rate in their references: A came out "observable" (a Cramer-Rao sigma of ~8000 arcsec on the
-hand-held example) and the joint estimate moved it by degrees while inflating the gyro sigmas ~8x."""
+hand-held example) and the joint estimate moved it by degrees while inflating the gyro sigmas ~8x. Also the
+joint estimate of that example's hand turns, which the earth-rate fix brought to light."""
 
 import json
 import math
@@ -192,3 +193,24 @@ def test_the_compiled_plan_says_the_same(tmp_path, run_cli):
     assert reports[0] == reports[1]
     assert "**Note:** the station's site says `earth_rate: false`: the references leave out the earth rate" in reports[1]
     assert "left out, as nothing in the data depends on them: A." in reports[1]
+
+
+def test_joint_estimate_of_hand_turns_with_encoders_uses_each_bins_rate(tmp_path, run_cli):
+    """Turns by hand at a rate varying by +-80 %, with encoder angles, gyro G estimated: each bin's gyro reference
+    takes the bin's own mean rate (bins.py). Before it took the turn's mean rate, which the gyros do not sense in
+    any one bin: whitened data cost 1.1e10 for 669 degrees of freedom, gyro test-mean chi^2 1.3e9 and a sigma
+    scale of 1.2e4. Now the gyro coefficients are within 4 sigma of the truth (no G) and the scale is 1."""
+    from fixturegen.calibration.estimator import CalibrationModel as Model, parameter_vector
+    from test_real_data import TRUTH
+
+    log = write_session(tmp_path, hand=0.8, encoders=True)
+    assert run_cli("import", log, "--columns", tmp_path / "columns.yaml", "--out", tmp_path / "recording.npz")[0] == 0
+    status, _, err = run_cli("calibrate", EXAMPLE / "plan.yaml", tmp_path / "recording.npz", "--out", tmp_path / "cal",
+                             "--estimate-deviations", "--G")
+    assert status == 0, err
+    joint = json.loads((tmp_path / "cal" / "calibration.json").read_text())["joint"]
+    assert joint["sigma_scale"] == {"accelerometer": 1.0, "gyroscope": 1.0}
+    truth = parameter_vector(TRUTH, Model(gyroscope_G="full"), "gyroscope")
+    error = (np.array(joint["coefficients"]["gyroscope"]) - truth) / np.array(joint["coefficient_sigma"]["gyroscope"])
+    assert np.all(np.abs(error) < 4), np.round(error, 2)
+

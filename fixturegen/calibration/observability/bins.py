@@ -96,6 +96,9 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
             continue
         step = max(abs(tilt_rate), abs(index_rate)) / rate_hz  # table angle per sample
         per_bin = max(1, int(round(bin_angle / step)))
+        # A turn's rate varies (a hand, an unregulated axis): with its recorded angles each bin takes its own
+        # mean rate, which the gyros sense; a rate test keeps the whole test's, less disturbed by encoder noise.
+        own_rate = segment.type == "turn" and not getattr(segment, "mean_only", False)
         for start in range(0, n, per_bin):
             part = slice(start, min(n, start + per_bin))
             # Samples stand for the angle span [first - step/2, last + step/2] (midpoint rule).
@@ -106,8 +109,9 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
             half_i = (i1 - i0) / max(count - 1, 1) / 2 if count > 1 else index_rate / rate_hz / 2
             node_t = (t0 - half_t) + (t1 - t0 + 2 * half_t) * GL_NODES
             node_i = (i0 - half_i) + (i1 - i0 + 2 * half_i) * GL_NODES
-            rows.append((segment.test_id, count, rate_hz, acc[part].mean(0), gyr[part].mean(0), node_t, node_i,
-                         tilt_rate, index_rate))
+            rates = ((t1 - t0) * rate_hz / (count - 1), (i1 - i0) * rate_hz / (count - 1)) if own_rate and count > 1 \
+                else (tilt_rate, index_rate)
+            rows.append((segment.test_id, count, rate_hz, acc[part].mean(0), gyr[part].mean(0), node_t, node_i, *rates))
         mountings += [getattr(segment, "mounting", None) or DEFAULT_MOUNTING] * (len(rows) - start_count)
         uses += [use] * (len(rows) - start_count)
         types += [segment.type] * (len(rows) - start_count)
