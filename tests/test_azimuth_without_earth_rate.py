@@ -7,6 +7,7 @@ joint estimate of that example's hand turns, which the earth-rate fix brought to
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -195,15 +196,18 @@ def test_the_compiled_plan_says_the_same(tmp_path, run_cli):
     assert "left out, as nothing in the data depends on them: A." in reports[1]
 
 
-def test_joint_estimate_of_hand_turns_with_encoders_uses_each_bins_rate(tmp_path, run_cli):
-    """Turns by hand at a rate varying by +-80 %, with encoder angles, gyro G estimated: each bin's gyro reference
-    takes the bin's own mean rate (bins.py). Before it took the turn's mean rate, which the gyros do not sense in
-    any one bin: whitened data cost 1.1e10 for 669 degrees of freedom, gyro test-mean chi^2 1.3e9 and a sigma
-    scale of 1.2e4. Now the gyro coefficients are within 4 sigma of the truth (no G) and the scale is 1."""
+@pytest.mark.parametrize("encoders", [True, False])
+def test_joint_estimate_of_hand_turns(tmp_path, run_cli, encoders):
+    """Turns by hand at a rate varying by +-80 %, gyro G estimated. With encoder angles each bin's gyro reference
+    takes the bin's own mean rate; without, the turn's samples are placed at a uniform rate and only the test
+    mean is right, so the joint estimate fits each turn's test mean (Bins.residual_rows), as the linear estimator
+    does. Before, both fitted every bin at the turn's mean rate: whitened data cost ~1.1e10 for 669 degrees of
+    freedom, gyro test-mean chi^2 ~1.3e9, sigma scale ~1.2e4. Now the gyro coefficients are within 4 sigma of
+    the truth (no G), the scale is 1 and the data cost is within its degrees of freedom."""
     from fixturegen.calibration.estimator import CalibrationModel as Model, parameter_vector
     from test_real_data import TRUTH
 
-    log = write_session(tmp_path, hand=0.8, encoders=True)
+    log = write_session(tmp_path, hand=0.8, encoders=encoders)
     assert run_cli("import", log, "--columns", tmp_path / "columns.yaml", "--out", tmp_path / "recording.npz")[0] == 0
     status, _, err = run_cli("calibrate", EXAMPLE / "plan.yaml", tmp_path / "recording.npz", "--out", tmp_path / "cal",
                              "--estimate-deviations", "--G")
@@ -213,4 +217,25 @@ def test_joint_estimate_of_hand_turns_with_encoders_uses_each_bins_rate(tmp_path
     truth = parameter_vector(TRUTH, Model(gyroscope_G="full"), "gyroscope")
     error = (np.array(joint["coefficients"]["gyroscope"]) - truth) / np.array(joint["coefficient_sigma"]["gyroscope"])
     assert np.all(np.abs(error) < 4), np.round(error, 2)
+    cost, dof = map(float, re.search(r"whitened data cost ([\d.]+) for (\d+) degrees of freedom",
+                                     (tmp_path / "cal" / "report.md").read_text()).groups())
+    assert cost < 2 * dof, (cost, dof)
 
+
+def test_a_mean_only_tests_bins_give_one_residual_row():
+    """Bins.residual_rows: a mean_only test's bins merge into one row at its first bin, with weights
+    sqrt(d_b / T) (orthonormal rows: the whitened test mean keeps unit variance), the others stay."""
+    from fixturegen.calibration.observability import Bins
+
+    count = np.array([100.0, 50.0, 30.0, 20.0, 80.0])
+    bins = Bins(np.array([1, 2, 2, 2, 3]), count, np.full(5, 100.0), np.zeros((5, 3)), np.zeros((5, 3)),
+                np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 3)), np.full((5, 3), 1 / 3),
+                mean_only=np.array([False, True, True, True, False]))
+    merge, duration, tests = bins.residual_rows()
+    np.testing.assert_allclose(merge, [[1, 0, 0, 0, 0], [0, 0.5 ** 0.5, 0.3 ** 0.5, 0.2 ** 0.5, 0], [0, 0, 0, 0, 1]])
+    np.testing.assert_allclose(merge @ merge.T, np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(duration, [1.0, 1.0, 0.8])
+    assert [t for _, t in tests] == [1, 2, 3]
+    assert Bins(*(getattr(bins, f) for f in ("test_id", "count", "rate_hz", "acc_mean", "gyr_mean", "node_tilt",
+                                               "node_index", "node_tilt_rate", "node_index_rate", "node_weight"))
+                ).residual_rows()[0] is None

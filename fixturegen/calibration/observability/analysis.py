@@ -47,9 +47,9 @@ def _node_references(functions: PlanFunctions, bins: Bins, parameters: np.ndarra
 
 def _bin_design(functions: StationFunctions, bins: Bins, model: CalibrationModel, parameters: np.ndarray,
                 noise: NoiseDensities):
-    """Whitened H (rows: bins x 6 sensor axes, columns: coefficients) and G (columns: station
+    """Whitened H (rows: residual rows x 6 sensor axes, columns: coefficients) and G (columns: station
     parameters), the bin-mean references (B, 3) f and w at `parameters`, and the bin-mean regressors
-    (triad -> (B, 7))."""
+    (triad -> (B, 7)). The residual rows are the bins, a mean_only test's merged into one (Bins.residual_rows)."""
     functions = as_plan_functions(functions)
     shape = bins.node_tilt.shape
     f, w, df, dw = _node_references(functions, bins, parameters, jacobian=True)
@@ -73,7 +73,14 @@ def _bin_design(functions: StationFunctions, bins: Bins, model: CalibrationModel
                     if label_triad == triad and i == axis:
                         H[:, row, c] += mean_z[triad][:, j] * scale
             Gp[:, row, :] = mean_d[triad][:, axis, :] * scale[:, None]
+    H, Gp = _merged(bins, H), _merged(bins, Gp)
     return H.reshape(-1, len(labels)), Gp.reshape(-1, Gp.shape[-1]), mean_f, mean_w, mean_z
+
+
+def _merged(bins: Bins, rows: np.ndarray) -> np.ndarray:
+    """Whitened per-bin rows (B, ...) as the residual rows the data determine (Bins.residual_rows)."""
+    merge = bins.residual_rows()[0]
+    return rows if merge is None else np.tensordot(merge, rows, axes=1)
 
 
 @dataclass
@@ -158,7 +165,8 @@ class IdentifiabilityReport:
                     unexplained[triad] = unexplained[triad] + (z_true[triad] - z_used[triad]) @ theta_of(coefficients, triad).T
             scale = np.sqrt(self.bins.duration)[:, None] / np.concatenate(
                 [self.noise.accelerometer, self.noise.gyroscope])[None, :]
-            target = (np.hstack([unexplained["accelerometer"], unexplained["gyroscope"]]) * scale).reshape(-1)
+            target = _merged(self.bins, np.hstack([unexplained["accelerometer"], unexplained["gyroscope"]]) * scale
+                             ).reshape(-1)
             delta, *_ = np.linalg.lstsq(H, target, rcond=None)
         out, start = {}, 0
         for triad in TRIADS:

@@ -36,6 +36,9 @@ class Bins:
     #: (B, 2) whether the bin's test calibrates each triad (TRIADS order; plan `use:`); None: all do.
     use: np.ndarray | None = None
     type: np.ndarray | None = None  # (B,) the test type of each bin; None: unknown
+    #: (B,) whether only the bin's test mean is known (a turn without encoders: segments.Segment.mean_only);
+    #: None: no such bin.
+    mean_only: np.ndarray | None = None
 
     def __post_init__(self):
         if self.mounting is None:
@@ -45,6 +48,38 @@ class Bins:
             self.use = np.ones((self.test_id.shape[0], len(TRIADS)), bool)
         if self.type is None:
             self.type = np.full(self.test_id.shape, "", dtype=object)
+        if self.mean_only is None:
+            self.mean_only = np.zeros(self.test_id.shape, bool)
+
+    def residual_rows(self, order: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray, list]:
+        """(M, duration, test) of the residuals the data determine, for bins taken in `order` (default: as
+        they are): one per bin, except that the bins of a `mean_only` test give one, at its first bin, their
+        whitened test mean `sum_b sqrt(d_b / T) r_b` (T = sum_b d_b: the test mean over its white-noise
+        sigma) -- its samples were placed at a uniform rate, so only the test mean is right. M (R, B) maps
+        whitened bin residuals to these rows (None: the identity, no mean_only bin); duration (R,) s and test
+        (R,) (mounting, test id) of each row."""
+        order = np.arange(self.test_id.shape[0]) if order is None else np.asarray(order)
+        duration = self.duration[order]
+        keys = list(zip(self.mounting[order], self.test_id[order]))
+        merged = self.mean_only[order]
+        if not merged.any():
+            return None, duration, keys
+        total: dict = {}
+        for key, d, flag in zip(keys, duration, merged):
+            if flag:
+                total[key] = total.get(key, 0.0) + d
+        rows: dict = {}  # row key -> row number: a bin's position, or a mean_only test's key
+        entries = []
+        for position, (key, d, flag) in enumerate(zip(keys, duration, merged)):
+            row = rows.setdefault(("test", key) if flag else ("bin", position), len(rows))
+            entries.append((row, position, np.sqrt(d / total[key]) if flag else 1.0))
+        M = np.zeros((len(rows), len(order)))
+        for row, position, weight in entries:
+            M[row, position] = weight
+        first = {row: position for row, position, _ in reversed(entries)}
+        row_keys = [keys[first[r]] for r in range(len(rows))]
+        row_duration = np.array([total[k] if merged[first[r]] else duration[first[r]] for r, k in enumerate(row_keys)])
+        return M, row_duration, row_keys
 
     def triad_counts(self) -> str:
         """What each triad has: 'accelerometer 16 tests (16 static); gyroscope 22 tests (16 static, 6 rate)'."""
@@ -75,7 +110,7 @@ def _segment_angles(segment: SegmentLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.radians(10.0)) -> Bins:
-    rows, mountings, uses, types = [], [], [], []
+    rows, mountings, uses, types, mean_only = [], [], [], [], []
     for segment in segments:
         tilt, index = _segment_angles(segment)
         start_count = len(rows)
@@ -93,6 +128,7 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
             mountings.append(getattr(segment, "mounting", None) or DEFAULT_MOUNTING)
             uses.append(use)
             types.append(segment.type)
+            mean_only.append(False)
             continue
         step = max(abs(tilt_rate), abs(index_rate)) / rate_hz  # table angle per sample
         per_bin = max(1, int(round(bin_angle / step)))
@@ -115,12 +151,14 @@ def bins_from_segments(segments: Sequence[SegmentLike], bin_angle: float = np.ra
         mountings += [getattr(segment, "mounting", None) or DEFAULT_MOUNTING] * (len(rows) - start_count)
         uses += [use] * (len(rows) - start_count)
         types += [segment.type] * (len(rows) - start_count)
+        mean_only += [bool(getattr(segment, "mean_only", False))] * (len(rows) - start_count)
     return Bins(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], float),
                 np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
                 np.array([r[5] for r in rows]), np.array([r[6] for r in rows]),
                 np.array([np.full(3, r[7]) for r in rows]), np.array([np.full(3, r[8]) for r in rows]),
                 np.tile(GL_WEIGHTS, (len(rows), 1)), np.array(mountings, dtype=object),
-                np.array(uses, bool).reshape(-1, len(TRIADS)), np.array(types, dtype=object))
+                np.array(uses, bool).reshape(-1, len(TRIADS)), np.array(types, dtype=object),
+                np.array(mean_only, bool))
 
 
 @dataclass

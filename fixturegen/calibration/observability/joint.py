@@ -156,6 +156,11 @@ class JointProblem:
         whiten_gyr = ca.DM(root_duration * use[1] / noise.gyroscope[:, None])
         residual_acc = (acc_mean - ca.horzcat(*means_acc)) * whiten_acc
         residual_gyr = (gyr_mean - ca.horzcat(*means_gyr)) * whiten_gyr
+        merge, row_duration, row_keys = bins.residual_rows(self.order)
+        if merge is not None:  # a mean_only test: its whitened test mean only (Bins.residual_rows)
+            residual_acc = ca.mtimes(residual_acc, ca.DM(merge.T))
+            residual_gyr = ca.mtimes(residual_gyr, ca.DM(merge.T))
+        self.n_rows = len(row_keys)
         pieces = [ca.vec(residual_acc), ca.vec(residual_gyr)]
         rows = np.flatnonzero(prior_mask)
         if rows.size:
@@ -166,19 +171,18 @@ class JointProblem:
             prior = ca.MX.sym("prior", q)
         residual = ca.vertcat(*pieces)
         self.evaluate = ca.Function("residual", [x, acc_mean, gyr_mean, prior], [residual, ca.jacobian(residual, x)])
-        self.data_rows = 6 * self.n_bins
-        # Per triad, the (tests, 3 n_bins) map from its whitened bin residuals (rows 3 b + axis, b in `order`)
-        # to each test's normalised mean residual per sensor axis: sum_b sqrt(d_b) u_b / sqrt(T), T = sum_b d_b.
-        # Its rows are orthonormal (disjoint bins, sum_b d_b / T = 1).
-        duration = bins.duration[self.order]
-        keys = list(zip(bins.mounting[self.order], bins.test_id[self.order]))
+        self.data_rows = 6 * self.n_rows
+        # Per triad, the (tests, 3 n_rows) map from its whitened residual rows (rows 3 b + axis, b a bin in
+        # `order`, or a mean_only test) to each test's normalised mean residual per sensor axis:
+        # sum_b sqrt(d_b) u_b / sqrt(T), T = sum_b d_b. Its rows are orthonormal (disjoint bins, sum_b d_b / T = 1).
+        duration, keys = row_duration, row_keys
         tests = list(dict.fromkeys(keys))
         test_of = np.array([tests.index(k) for k in keys])
         total = np.bincount(test_of, weights=duration, minlength=len(tests))
         weight = np.sqrt(duration / total[test_of])
-        aggregate = np.zeros((3 * len(tests), 3 * self.n_bins))
+        aggregate = np.zeros((3 * len(tests), 3 * self.n_rows))
         for axis in range(3):
-            aggregate[3 * test_of + axis, 3 * np.arange(self.n_bins) + axis] = weight
+            aggregate[3 * test_of + axis, 3 * np.arange(self.n_rows) + axis] = weight
         self.test_means = aggregate
         self.n_tests = len(tests)
 
@@ -267,7 +271,7 @@ def _scatter_scales(problem: JointProblem, r: np.ndarray, jac: np.ndarray, covar
     from ..estimator import _chi_square_quantile
 
     scales, scatter = {}, {}
-    size = 3 * problem.n_bins
+    size = 3 * problem.n_rows
     for t, triad in enumerate(TRIADS):
         rows = slice(t * size, (t + 1) * size)
         means = problem.test_means @ r[rows]
@@ -287,7 +291,7 @@ def _scaled_covariance(problem: JointProblem, jac: np.ndarray, covariance: np.nd
     is a measurement whose sigma the data's scatter does not change."""
     if all(s == 1.0 for s in scales.values()):
         return covariance
-    size = 3 * problem.n_bins
+    size = 3 * problem.n_rows
     weight = np.ones(jac.shape[0])
     for t, triad in enumerate(TRIADS):
         weight[t * size:(t + 1) * size] = scales[triad] ** 2
