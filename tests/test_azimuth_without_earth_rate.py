@@ -220,6 +220,8 @@ def test_joint_estimate_of_hand_turns(tmp_path, run_cli, encoders):
     cost, dof = map(float, re.search(r"whitened data cost ([\d.]+) for (\d+) degrees of freedom",
                                      (tmp_path / "cal" / "report.md").read_text()).groups())
     assert cost < 2 * dof, (cost, dof)
+    if not encoders:  # rows with data: 6 statics x 6 axes, 3 turns x 3 gyro axes; less 12 + 21 coefficients
+        assert dof == 6 * 6 + 3 * 3 - 33
 
 
 def test_a_mean_only_tests_bins_give_one_residual_row():

@@ -161,6 +161,9 @@ class JointProblem:
             residual_acc = ca.mtimes(residual_acc, ca.DM(merge.T))
             residual_gyr = ca.mtimes(residual_gyr, ca.DM(merge.T))
         self.n_rows = len(row_keys)
+        # The rows with data: a test that does not use a triad has none of that triad's (they are zero).
+        used = use if merge is None else (use @ merge.T) > 0
+        self.used_rows = int(3 * np.count_nonzero(used))
         pieces = [ca.vec(residual_acc), ca.vec(residual_gyr)]
         rows = np.flatnonzero(prior_mask)
         if rows.size:
@@ -246,7 +249,8 @@ def estimate_jointly_from_bins(bins: Bins, functions: StationFunctions | PlanFun
         offset += size
     result = JointResult(functions.parameter_names, x_value[len(labels):], sigma[len(labels):],
                          functions.measured.copy(), functions.prior_sigma.copy(), out_coefficients, coefficient_sigma,
-                         iterations, float(r @ r), float(r[:data_rows] @ r[:data_rows]), data_rows - len(labels), mask,
+                         iterations, float(r @ r), float(r[:data_rows] @ r[:data_rows]),
+                         problem.used_rows - len(labels), mask,
                          scales, scatter, white_sigma[len(labels):], white_coefficient_sigma, held)
     return result
 
