@@ -416,13 +416,17 @@ def test_leftovers_of_killed_runs_are_removed_and_live_ones_kept(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
-def _write_versions(out: str, version: int, rounds: int) -> None:
-    """One 'generate' run after another: version `version` of a 40-file station, `rounds` times."""
+def _write_versions(out: str, version: int, rounds: int, enough=None) -> None:
+    """One 'generate' run after another: version `version` of a 40-file station, `rounds` times, and on
+    (at most 50 times as many) until `enough` is set: on a loaded machine the reader may get no turn
+    inside a fixed number of rounds."""
     from fixturegen.atomic import folder_lock
     from fixturegen.codegen import write_station
 
     files = {f"c/file{k:02d}.c": f"version {version}\n".encode() * 100 for k in range(40)}
-    for _ in range(rounds):
+    for done in range(50 * rounds):
+        if done >= rounds and (enough is None or enough.is_set()):
+            break
         with folder_lock(out):
             write_station(Path(out), "station", files)
 
@@ -434,7 +438,8 @@ def test_concurrent_generate_runs_serialise(tmp_path):
 
     _write_versions(str(tmp_path), 0, 1)
     context = multiprocessing.get_context("fork")
-    writers = [context.Process(target=_write_versions, args=(str(tmp_path), v, 15)) for v in (1, 2)]
+    enough = context.Event()  # the reader has seen two versions: the writers may stop after their 15 rounds
+    writers = [context.Process(target=_write_versions, args=(str(tmp_path), v, 15, enough)) for v in (1, 2)]
     for writer in writers:
         writer.start()
     seen = set()
@@ -446,6 +451,8 @@ def test_concurrent_generate_runs_serialise(tmp_path):
                 contents = {p.read_bytes() for p in folder.iterdir()}
                 assert len(list(folder.iterdir())) == 40 and len(contents) == 1, "a mixed or partial set"
                 seen |= contents
+            if len(seen) > 1:
+                enough.set()
         for writer in writers:
             writer.join()
     assert [w.exitcode for w in writers] == [0, 0]
