@@ -118,14 +118,15 @@ def skew_batch(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def deviation_axes(derivation, numeric: bool | None = None) -> dict[str, dict[str, sp.Matrix]]:
+def deviation_axes(derivation, numeric: bool | None = None, simplified: bool = True) -> dict[str, dict[str, sp.Matrix]]:
     """Each deviation's first-order rotation axis (rad/rad, sign included) in the frames the file has:
     `{name: {"B": ..., "T": ...}}` (a turntable file: T only). B for fixture deviations is the column of J.
 
     Fixture file: psi in B from the fixture chain T -> X, in T through C_B^T (nominal). Turntable file:
     psi in T from its chain N -> T. Station: psi in B from the whole chain N -> X (every deviation), in T
     through C_B^T, all at zero deviations. Functions of the test variables in general: a fixture turns
-    with `index`, so a fixed axis of B is a turning one of T.
+    with `index`, so a fixed axis of B is a turning one of T. Exact axes in T are simplified for display
+    unless `simplified` is false (verify compares them exactly without it, which is much cheaper).
     """
     from .verify import SYMBOLIC_FACTORS
 
@@ -141,7 +142,7 @@ def deviation_axes(derivation, numeric: bool | None = None) -> dict[str, dict[st
         fixture = derivation.fixture if station else derivation
         _, c_t_b = chain_first_order(fixture.simple["C_T_X"], fixture.deviation_symbols, numeric)
         frames["T"] = c_t_b.T
-    tidy = chop if numeric else (lambda m: m.applyfunc(sp.simplify))
+    tidy = chop if numeric else (lambda m: m.applyfunc(sp.simplify)) if simplified else (lambda m: m)
     return {s.name: {last: axes[s], **{frame: tidy(m * axes[s]) for frame, m in frames.items()}} for s in symbols}
 
 

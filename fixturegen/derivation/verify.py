@@ -14,8 +14,13 @@ Proofs, and why they are enough:
   digits (mpmath, tolerance TOLERANCE) for the closed form itself. These catch any slip in the chain
   algebra or in sympy's arithmetic: a wrong term is an analytic function that is nonzero at almost
   every point, and the 50-digit points see differences far below double precision.
-Declared invariants are proved exactly where a structural or small exact check settles them, and
-otherwise checked numerically; each result says which.
+Declared invariants are proved exactly where a structural or small exact check settles them (`_vanishes`:
+trigonometric identities by expansion, without `sympy.simplify`, which is tried only when that fails and
+the numbers agree), and otherwise checked numerically; each result says which.
+
+Numbers come from walking each expression's DAG once per point (`_evaluate`), in mpmath or in numpy:
+`lambdify` would print and compile code for every expression, which costs more than evaluating it at
+all the points (docs/speed.md).
 """
 
 from __future__ import annotations
@@ -64,27 +69,69 @@ class PropertyResult:
 
 # --- numeric helpers (mpmath scalars, plain lists: fast and independent of sympy matrices) -------
 
+class _Numbers:
+    """How `_evaluate` computes: the leaves' values and the functions, in mpmath or in numpy."""
+
+    def __init__(self, library, constant: Callable, name: str):
+        self.library, self.constant, self.name = library, constant, name
+        self.functions = {sp.sin: library.sin, sp.cos: library.cos, sp.tan: library.tan}
+
+
+_MPMATH = _Numbers(mpmath, lambda e: mpmath.mpf(int(e)) if e.is_Integer else mpmath.mpf(e.evalf(DIGITS + 10)),
+                   "mpmath")
+_NUMPY = _Numbers(np, float, "numpy")
+
+
+def _evaluate(expr: sp.Expr, known: dict, numbers: _Numbers):
+    """The value of a sympy expression from the values of its symbols in `known`, which also keeps the
+    value of every subexpression: a closed form is a DAG whose subtrees repeat, and each is computed
+    once. Nodes other than numbers, +, *, powers, sin, cos and tan are handed to `sympy.lambdify`."""
+    value = known.get(expr)
+    if value is not None:
+        return value
+    if expr.is_Add or expr.is_Mul:
+        terms = [_evaluate(a, known, numbers) for a in expr.args]
+        value = terms[0]
+        for term in terms[1:]:
+            value = value + term if expr.is_Add else value * term
+    elif expr.is_Pow and (expr.exp.is_Integer or expr.exp == sp.S.Half):
+        base = _evaluate(expr.base, known, numbers)
+        value = numbers.library.sqrt(base) if expr.exp == sp.S.Half else base ** int(expr.exp)
+    elif expr.func in numbers.functions:
+        value = numbers.functions[expr.func](_evaluate(expr.args[0], known, numbers))
+    elif expr.is_Number or expr.is_NumberSymbol:
+        value = numbers.constant(expr)
+    else:
+        symbols = sorted(expr.free_symbols, key=str)
+        function = sp.lambdify(symbols, expr.evalf(DIGITS + 10) if numbers is _MPMATH else expr, modules=numbers.name)
+        value = function(*(_evaluate(s, known, numbers) for s in symbols))
+    known[expr] = value
+    return value
+
+
 class _Evaluator:
-    """50-digit evaluation of closed forms and, independently, of chains factor by factor."""
+    """50-digit evaluation of closed forms and, independently, of chains factor by factor; and the same
+    in float64 at every point at once. Values are kept per point, so shared subexpressions and the
+    chains' shared factors (C_T_X and C_N_X, nominal and correction) are computed once."""
 
     def __init__(self, symbols: Sequence[sp.Symbol]):
         self.symbols = list(symbols)
-        self._cache: dict[int, Callable] = {}
-        self._trig_point, self._trig = None, {}
-        self._angles: dict = {}  # float64 values of rotation angles at the current points (prepare_angles)
+        self._known: dict[int, tuple] = {}  # id(point) -> (point, values of expressions, cos and sin of angles)
 
-    def compile(self, expr) -> Callable:
-        key = id(expr)
-        if key not in self._cache:
-            # Exact constants (sqrt(6)/4 + ...) become 60-digit floats once, not mpmath sqrt calls per point.
-            numeric = expr.evalf(DIGITS + 10) if not isinstance(expr, sp.Symbol) else expr
-            self._cache[key] = (sp.lambdify(self.symbols, numeric, modules="mpmath", cse=True), expr)
-        return self._cache[key][0]
+    def _at(self, point: Sequence) -> tuple[dict, dict]:
+        entry = self._known.get(id(point))
+        if entry is None or entry[0] is not point:
+            values = {s: mpmath.mpf(v) if not isinstance(v, np.ndarray) else v for s, v in zip(self.symbols, point)}
+            entry = self._known[id(point)] = (point, values, {})
+        return entry[1], entry[2]
+
+    def value(self, expr, point: Sequence):
+        """One expression at a 50-digit point."""
+        return _evaluate(sp.sympify(expr), self._at(point)[0], _MPMATH)
 
     def matrix(self, matrix: sp.Matrix, point: Sequence) -> list:
-        values = self.compile(matrix)(*point)
-        return [[mpmath.mpf(values[i][j]) if not isinstance(values, mpmath.matrix) else values[i, j]
-                 for j in range(3)] for i in range(3)]
+        known = self._at(point)[0]
+        return [[_evaluate(matrix[i, j], known, _MPMATH) for j in range(3)] for i in range(3)]
 
     def simple_chain(self, simple: SimpleChain, point: Sequence) -> list:
         """P * R_n ... R_1 of a canonical chain at 50 digits."""
@@ -93,14 +140,11 @@ class _Evaluator:
         return [[sum(p[i][k] * m[k][j] for k in range(3) if p[i][k]) for j in range(3)] for i in range(3)]
 
     def cos_sin(self, angle: sp.Expr, point: Sequence) -> tuple:
-        """cos and sin of an angle at a point, once per point: the file's chains share their factors
-        (C_T_X and C_N_X, nominal and correction), and the trig is most of a 50-digit product's time."""
-        if self._trig_point is not point:
-            self._trig_point, self._trig = point, {}
-        key = id(angle)
-        if key not in self._trig:
-            self._trig[key] = mpmath.cos_sin(self.compile(angle)(*point))
-        return self._trig[key]
+        """cos and sin of an angle at a point, once per point: the trig is most of a 50-digit product's time."""
+        known, trig = self._at(point)
+        if angle not in trig:
+            trig[angle] = mpmath.cos_sin(_evaluate(sp.sympify(angle), known, _MPMATH))
+        return trig[angle]
 
     def chain(self, chain: Sequence[Rotation], point: Sequence) -> list:
         result = [[mpmath.mpf(int(i == j)) for j in range(3)] for i in range(3)]
@@ -111,33 +155,24 @@ class _Evaluator:
 
     # float64, every point at once: `columns` holds one array of values per symbol.
 
-    def compile_float(self, elements: Sequence) -> Callable:
-        key = ("float",) + tuple(id(e) for e in elements)
-        if key not in self._cache:
-            self._cache[key] = (sp.lambdify(self.symbols, list(elements), modules="numpy", cse=True), elements)
-        return self._cache[key][0]
-
     def values_float(self, elements: Sequence, columns: Sequence[np.ndarray]) -> np.ndarray:
         """(n, len(elements)) float64 values of the elements at the n points."""
         n = len(columns[0])
-        values = self.compile_float(elements)(*columns)
-        return np.column_stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values])
-
-    def prepare_angles(self, chains: Sequence[Sequence[Rotation]], columns: Sequence[np.ndarray]) -> None:
-        """Evaluate the angles of all `chains` at once (one lambdify: printing dominates its cost)."""
-        angles = list(dict.fromkeys(r.angle for chain in chains for r in chain))
-        values = self.values_float(angles, columns) if angles else np.empty((len(columns[0]), 0))
-        self._angles = {angle: values[:, k] for k, angle in enumerate(angles)}
+        known = self._at(columns)[0]
+        values = [_evaluate(sp.sympify(e), known, _NUMPY) for e in elements]
+        return np.column_stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values]) if values \
+            else np.empty((n, 0))
 
     def chain_float(self, chain: Sequence[Rotation], columns: Sequence[np.ndarray]) -> np.ndarray:
         """R_n ... R_1 at every point, (n, 3, 3), rotating two rows per factor as `chain` does."""
         n = len(columns[0])
+        known, trig = self._at(columns)
         result = np.tile(np.eye(3), (n, 1, 1))
         for rotation in chain:
-            if rotation.angle not in self._angles:
-                self.prepare_angles([chain], columns)
-            angle = self._angles[rotation.angle]
-            result = rotate_rows(rotation.axis, np.cos(angle), np.sin(angle), result)
+            if rotation.angle not in trig:
+                angle = np.broadcast_to(np.asarray(_evaluate(sp.sympify(rotation.angle), known, _NUMPY), float), (n,))
+                trig[rotation.angle] = np.cos(angle), np.sin(angle)
+            result = rotate_rows(rotation.axis, *trig[rotation.angle], result)
         return result
 
     def simple_chain_float(self, simple: SimpleChain, columns: Sequence[np.ndarray]) -> np.ndarray:
@@ -188,22 +223,37 @@ def random_points(symbols: Sequence[sp.Symbol], ranges: dict, count: int, seed: 
 
 # --- the properties -----------------------------------------------------------------------------
 
+def _vanishes(expr) -> bool:
+    """Exact and cheap (no `sympy.simplify`): True proves that `expr` is 0 for all values of its symbols;
+    False proves nothing. `expand_trig` writes sines and cosines of sums as products of those of single
+    terms, then every sin(u)^k with k >= 2 becomes sin(u)^(k mod 2) (1 - cos(u)^2)^(k div 2); each step
+    is an identity, so 0 at the end is a proof. For polynomials in sines and cosines of independent
+    symbols the monomials left are linearly independent functions, so a zero expression always ends at 0."""
+    reduced = sp.expand(sp.expand_trig(expr))
+    if reduced == 0:
+        return True
+    squared_sine = lambda e: e.is_Pow and isinstance(e.base, sp.sin) and e.exp.is_Integer and e.exp >= 2  # noqa: E731
+    one_sine = lambda e: e.base ** (e.exp % 2) * (1 - sp.cos(e.base.args[0]) ** 2) ** (e.exp // 2)  # noqa: E731
+    return sp.expand(reduced.replace(squared_sine, one_sine)) == 0
+
+
 @lru_cache(maxsize=None)
 def _elementary_is_proper(axis: str) -> bool:
-    """Exact, for any angle q: det R = 1 and R R^T = I, reducing sin(q)^2 to 1 - cos(q)^2."""
+    """Exact, for any angle q: det R = 1 and R R^T = I."""
     q = sp.Symbol("q", real=True)
     r = elementary(axis, q)
-    reduce = lambda e: sp.expand(sp.expand(e).subs(sp.sin(q) ** 2, 1 - sp.cos(q) ** 2))  # noqa: E731
-    return reduce(r.det()) == 1 and (r * r.T).applyfunc(reduce) == sp.eye(3)
+    return _vanishes(r.det() - 1) and all(_vanishes(e) for e in r * r.T - sp.eye(3))
 
 
 def _factors_proper(simple: SimpleChain) -> tuple[bool, str]:
-    """Exact: every elementary factor, and the permutation, is a proper rotation."""
+    """Exact: every elementary factor, and the permutation, is a proper rotation (the permutation in
+    integer arithmetic)."""
     for rotation in simple.rotations:
         if not _elementary_is_proper(rotation.axis):
             return False, f"factor {rotation} is not a rotation"
-    p = sp.Matrix(simple.permutation)
-    if p.det() != 1 or p * p.T != sp.eye(3):
+    p = simple.permutation
+    orthogonal = all(sum(p[i][k] * p[j][k] for k in range(3)) == int(i == j) for i in range(3) for j in range(3))
+    if _det(p) != 1 or not orthogonal:
         return False, "the quarter-turn permutation is not proper"
     return True, f"{len(simple.rotations)} elementary factor(s)" + (
         "" if simple.permutation == ((1, 0, 0), (0, 1, 0), (0, 0, 1)) else " and a quarter-turn permutation")
@@ -230,7 +280,6 @@ def _check_matrices(named: dict[str, tuple[SimpleChain, Sequence[Rotation]]], ev
                     points: _Points) -> list[PropertyResult]:
     results = []
     identity = np.eye(3)
-    evaluator.prepare_angles([c for simple, chain in named.values() for c in (simple.rotations, chain)], points.columns)
     for name, (simple, chain) in named.items():
         holds, detail = _factors_proper(simple)
         results.append(PropertyResult(f"{name} is a proper rotation by construction", holds, "proof", detail))
@@ -267,7 +316,7 @@ def _check_matrices(named: dict[str, tuple[SimpleChain, Sequence[Rotation]]], ev
 
 def _numeric_max_abs(elements: Sequence, evaluator: _Evaluator, points: _Points) -> tuple[mpmath.mpf, float]:
     """Largest |value| of expressions over the precise points (50 digits) and over all points (float64)."""
-    precise = max((abs(mpmath.mpf(evaluator.compile(e)(*point))) for e in elements for point in points.precise),
+    precise = max((abs(evaluator.value(e, point)) for e in elements for point in points.precise),
                   default=mpmath.mpf(0))
     return precise, _float_max_abs(evaluator.values_float(elements, points.columns))
 
@@ -294,7 +343,7 @@ def _identity_at_zero(derivation: FixtureDerivation, evaluator: "_Evaluator", po
     if not open_elements:
         closed = PropertyResult("C_B_X = I at zero deviations", True, "exact", "substituted into the closed form")
     else:
-        worst = max(abs(mpmath.mpf(evaluator.compile(e)(*points[0]))) for e in open_elements)
+        worst = max(abs(evaluator.value(e, points[0])) for e in open_elements)
         closed = PropertyResult("C_B_X = I at zero deviations", worst < TOLERANCE,
                                 f"exact for {9 - len(open_elements)} elements, numeric ({DIGITS} digits) for the rest",
                                 f"max |C_B_X - I| {mpmath.nstr(worst, 3)}")
@@ -306,10 +355,10 @@ def _equal_elements(derived: sp.Expr, typed: sp.Expr, evaluator: _Evaluator, poi
     difference = sp.expand(derived - typed)
     if difference == 0:
         return True, "exact"
-    worst = max(abs(mpmath.mpf(evaluator.compile(difference)(*point))) for point in points)
+    worst = max(abs(evaluator.value(difference, point)) for point in points)
     if worst > TOLERANCE:
         return False, f"differs by up to {mpmath.nstr(worst, 3)}"
-    if sp.simplify(sp.expand_trig(difference)) == 0:
+    if _vanishes(difference) or sp.simplify(sp.expand_trig(difference)) == 0:
         return True, "exact"
     return True, "numeric"
 
@@ -326,11 +375,12 @@ def compare_matrices(derived: sp.Matrix, typed: sp.Matrix, evaluator: _Evaluator
 
 def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: dict[str, sp.Matrix],
                evaluator: _Evaluator, points: _Points, symbols_by_name: dict[str, sp.Symbol],
-               derivation=None) -> PropertyResult:
+               axes: Callable[[], dict] | None = None) -> PropertyResult:
+    """One declared invariant; `axes` gives the file's first-order deviation axes (_axes_once)."""
     name = f"invariant '{invariant.name}'"
     numeric = points.method
     if invariant.deviation is not None:
-        return _axis_invariant(invariant, derivation, evaluator, points.precise)
+        return _axis_invariant(invariant, axes(), evaluator, points.precise)
     if invariant.independent_of:
         matrix = matrices[invariant.matrix]
         variables = [symbols_by_name[v] for v in invariant.independent_of]
@@ -354,23 +404,34 @@ def _invariant(invariant: Invariant, matrices: dict[str, sp.Matrix], outputs: di
                               f"{invariant.matrix} equals the declared matrix")
     # zero: an output element vanishes at the given values, for every deviation.
     element = _element(invariant.zero, outputs).subs(invariant.at)
-    if sp.simplify(element) == 0:
+    if _vanishes(element):
         return PropertyResult(name, True, "exact", f"{invariant.zero} = 0 at the given values")
     worst, worst_float = _numeric_max_abs([element], evaluator, points)
-    return PropertyResult(name, worst < TOLERANCE and worst_float < FLOAT_TOLERANCE, numeric,
+    holds = worst < TOLERANCE and worst_float < FLOAT_TOLERANCE
+    if holds and sp.simplify(element) == 0:  # what the cheap proof missed, only once the numbers agree
+        return PropertyResult(name, True, "exact", f"{invariant.zero} = 0 at the given values")
+    return PropertyResult(name, holds, numeric,
                           f"max |{invariant.zero}| {mpmath.nstr(worst, 3)} ({worst_float:.1e} in float64)")
 
 
-def _axis_invariant(invariant: Invariant, derivation, evaluator: _Evaluator, points) -> PropertyResult:
-    """A deviation's first-order axis in B or T (metrics.deviation_axes): exact up to SYMBOLIC_FACTORS
-    factors, then each element compared exactly where sympy shows it, else numerically."""
+def _axes_once(derivation) -> Callable[[], dict]:
+    """The derivation's exact first-order deviation axes (metrics.deviation_axes), unsimplified: computed
+    when an invariant first asks, then kept for the others."""
     from .metrics import deviation_axes
 
+    return lru_cache(maxsize=None)(lambda: deviation_axes(derivation, numeric=False, simplified=False))
+
+
+def _axis_invariant(invariant: Invariant, axes: dict, evaluator: _Evaluator, points) -> PropertyResult:
+    """A deviation's first-order axis in B or T (metrics.deviation_axes): exact up to SYMBOLIC_FACTORS
+    factors, then each element compared exactly where sympy shows it, else numerically."""
     name = f"invariant '{invariant.name}'"
-    derived = deviation_axes(derivation, numeric=False)[invariant.deviation][invariant.axis_in]
+    derived = axes[invariant.deviation][invariant.axis_in]
     results = [_equal_elements(derived[k], invariant.axis[k], evaluator, points) for k in range(3)]
     bad = [k + 1 for k, (equal, _) in enumerate(results) if not equal]
-    shown = ", ".join(sp.sstr(e) for e in derived)
+    # Shown in the file's own words where it is proved equal to them, else simplified (costly, but rare).
+    shown = ", ".join(sp.sstr(invariant.axis[k] if how == "exact" else sp.simplify(derived[k]))
+                      for k, (_, how) in enumerate(results))
     if bad:
         return PropertyResult(name, False, f"numeric ({len(points)} points, {DIGITS} digits)",
                               f"the first-order axis of {invariant.deviation} in {invariant.axis_in} is [{shown}], "
@@ -450,8 +511,8 @@ def _verify_fixture(fd: FixtureDerivation, count: int, station: StationDerivatio
     if invariants:  # the closed forms only where an invariant reads them: a long product takes seconds
         matrices = station.matrices() if station is not None else fd.matrices()
         outputs = station.outputs() if station is not None else matrices
-        results += [_invariant(inv, matrices, outputs, evaluator, points, by_name, station or fd)
-                    for inv in invariants]
+        axes = _axes_once(station or fd)
+        results += [_invariant(inv, matrices, outputs, evaluator, points, by_name, axes) for inv in invariants]
     path = station.station.path if station is not None else fd.fixture.path
     return Report(str(path), results)
 
@@ -480,5 +541,6 @@ def _verify_turntable(td: TurntableDerivation, count: int) -> Report:
         results.append(_table_error_collapses(td.turntable.chain, td.deviation_symbols))
     matrices = td.matrices()
     by_name = {s.name: s for s in symbols}
-    results += [_invariant(inv, matrices, matrices, evaluator, points, by_name, td) for inv in td.turntable.invariants]
+    axes = _axes_once(td)
+    results += [_invariant(inv, matrices, matrices, evaluator, points, by_name, axes) for inv in td.turntable.invariants]
     return Report(str(td.turntable.path), results)
