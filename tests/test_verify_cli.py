@@ -143,3 +143,28 @@ def test_eval_set_accepts_site_values(run_cli):
     assert status == 2 and "--set: height: the site gives a measured g, which height does not change" in err
     status, _, err = run_cli("eval", flat, "--set", "tilt=0deg", "--set", "index=0deg", "--set", "g=98 m/s^2")
     assert status == 2 and "gravity 98.0 m/s^2 is not a value on earth" in err
+
+
+def test_verify_as_a_process_keeps_its_exit_status_and_output(tmp_path):
+    """`python -m fixturegen.cli` (cli.main.run, as the console script): 0, 1 and 2 reach the shell, the
+    report is complete and bad input is one line, with the collector frozen at exit."""
+    import subprocess
+    import sys
+
+    def run(*args):
+        done = subprocess.run([sys.executable, "-m", "fixturegen.cli", "verify", *map(str, args)],
+                              capture_output=True, text=True, timeout=120)
+        return done.returncode, done.stdout, done.stderr
+
+    status, out, err = run(FIXTURES / "stations" / "special45.yaml")
+    assert status == 0 and err == ""
+    assert out.startswith(f"{FIXTURES / 'stations' / 'special45.yaml'}: all properties hold\n")
+    assert out.endswith("[ok  ] invariant 'X accelerometer zero at 90 deg tilt' (exact) -- f_B[0] = 0 at the given values\n")
+    wrong = tmp_path / "flat.yaml"
+    wrong.write_text((FIXTURES / "fixtures" / "flat.yaml").read_text().replace(
+        "      - [-sin(index), cos(index), 0]", "      - [sin(index), cos(index), 0]"))
+    status, out, _ = run(wrong)
+    assert status == 1 and "[FAIL] invariant 'paper Eq. (3)'" in out
+    status, out, err = run(tmp_path / "missing.yaml")
+    assert status == 2 and out == "" and err.count("\n") == 1 and "Traceback" not in err
+    assert f"{tmp_path / 'missing.yaml'}: file not found" in err

@@ -1,7 +1,5 @@
 """`python -m fixturegen.cli ...`, the same as the `fixturegen` command."""
 
-import sys
+from .main import run
 
-from .main import main
-
-sys.exit(main())
+run()
