@@ -1,7 +1,9 @@
 """Timing shared by the benchmark scripts: medians over repeated runs, wall and CPU time (the machines
 are shared and noisy, so the scripts quote medians and CPU time, docs/speed.md)."""
 
+import os
 import statistics
+import subprocess
 import time
 
 
@@ -24,3 +26,14 @@ def cpu_median(function, repeat: int):
         value = function()
         times.append(time.process_time() - start)
     return statistics.median(times), value
+
+
+def child_cpu_seconds(command: list[str], core: int | None = None, env: dict | None = None) -> float:
+    """CPU time (user + system, os.wait4) of one child process run to completion, on one `core` if given
+    (so that a process's own threads cannot spread its work and load on other cores counts the same)."""
+    pin = (lambda: os.sched_setaffinity(0, {core})) if core is not None else None
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=pin, env=env)
+    _, status, usage = os.wait4(process.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{command} failed")
+    return usage.ru_utime + usage.ru_stime

@@ -390,8 +390,9 @@ def run() -> None:
     """`fixturegen` as a process of its own (the console script, `python -m fixturegen.cli`): `main()`, then
     exit with the objects still alive frozen (gc.freeze), so that the interpreter's last collections skip
     them. After importing sympy they are ~10^5, and those scans cost ~0.08 s CPU of a 0.5 s `verify`
-    (docs/speed.md). Every file a command writes is closed by then. Not in `main()`, which callers may run
-    many times in one long-lived process."""
+    (docs/speed.md; a larger threshold for young collections saved only ~0.01 s more, so the collector
+    keeps its settings while a command runs). Every file a command writes is closed by then. Not in
+    `main()`, which callers may run many times in one long-lived process."""
     import gc
 
     status = main()
