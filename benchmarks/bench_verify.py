@@ -1,13 +1,15 @@
 """Benchmark: CPU time of `fixturegen verify` of each shipped station beyond `fixturegen --version` (not a test).
 
-    .venv/bin/python benchmarks/bench_verify.py [--repeat 7] [--core N]
+    .venv/bin/python benchmarks/bench_verify.py [--repeat 7] [--core N] [--before SRC]
 
 Each command runs in a fresh process of this venv, pinned to one core, interleaved so that load on the
 shared machine hits all alike; CPU time (user + system) of each child from os.wait4, medians over
 `--repeat`. Target (issue 15): verify of a shipped station <= 0.5 s CPU beyond start-up, i.e. beyond
 `fixturegen --version`. Shown also beyond IMPORTS, what verify must import whatever it does, and where
 one verify's time goes: each stage timed with time.process_time inside a process of its own (as the
-console script runs: cli.main.run), the interpreter's start and exit from os.wait4.
+console script runs: cli.main.run), the interpreter's start and exit from os.wait4. `--before SRC` adds
+`python -m fixturegen.cli verify` of another source tree in the same run, e.g. the commit before the
+change: `git archive db0f992 | tar -x -C /tmp/before`, then `--before /tmp/before`.
 """
 
 from __future__ import annotations
@@ -67,14 +69,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--core", type=int, default=max(os.sched_getaffinity(0)), help="CPU to pin children to")
+    parser.add_argument("--before", type=Path, help="another source tree whose verify to time alike")
     args = parser.parse_args()
     commands = {"fixturegen --version": [SCRIPT, "--version"], f"python -c '{IMPORTS}'": [sys.executable, "-c", IMPORTS]}
     commands.update({f"fixturegen verify {s.relative_to(ROOT)}": [SCRIPT, "verify", str(s)] for s in STATIONS})
+    environments = dict.fromkeys(commands)
+    if args.before:
+        for station in STATIONS:
+            name = f"before: python -m fixturegen.cli verify {station.relative_to(ROOT)}"
+            # -P: not the current folder first on sys.path (it may be this tree), PYTHONPATH instead
+            commands[name] = [sys.executable, "-P", "-m", "fixturegen.cli", "verify", str(station)]
+            environments[name] = dict(os.environ, PYTHONPATH=str(args.before.resolve()))
     times = {name: [] for name in commands}
     parts = {s: [] for s in STATIONS}
     for _ in range(args.repeat):
         for name, command in commands.items():
-            times[name].append(child_cpu_seconds(command, args.core))
+            times[name].append(child_cpu_seconds(command, args.core, environments[name]))
         for station in STATIONS:
             parts[station].append(stages(station, args.core))
     median = {name: statistics.median(values) for name, values in times.items()}
