@@ -116,24 +116,18 @@ def test_a_closed_form_that_is_not_a_rotation_fails_the_numeric_checks(permutati
         assert (orth_50 < 1e-40) == orthogonal
 
 
-def _with_closed_form_factor(monkeypatch, wrong_z):
-    """Closed forms (SimpleChain.matrix) built with `wrong_z(c, s)` for turns about z; verify's proof of the
-    elementary factors and its factor-by-factor products keep the right matrices."""
-    from fixturegen.model import rotation
-
-    right = rotation.elementary
-    monkeypatch.setattr(rotation, "elementary", lambda axis, angle: sp.Matrix(wrong_z(sp.cos(angle), sp.sin(angle)))
-                        if axis == "z" else right(axis, angle))
-
-
-@pytest.mark.parametrize("wrong_z, det_fails, orthogonality_fails", [
-    (lambda c, s: [[c, s, 0], [-s, c, 0], [0, 0, -1]], True, False),  # orthogonal, det -1
-    (lambda c, s: [[c, s, sp.Float("1e-25", 50)], [-s, c, 0], [0, 0, 1]], False, True),  # det 1, C C^T - I ~ 1e-25
+@pytest.mark.parametrize("slip, det_fails, orthogonality_fails", [
+    (sp.diag(1, 1, -1), True, False),  # orthogonal, det -1
+    (sp.Matrix([[1, 0, sp.Float("1e-25", 50)], [0, 1, 0], [0, 0, 1]]), False, True),  # det 1, C C^T - I ~ 1e-25
 ])
-def test_a_closed_form_slip_is_seen_at_50_digits(monkeypatch, wrong_z, det_fails, orthogonality_fails):
-    """A closed form that is not the product of its factors: the proof by construction cannot see it (it
-    reads the chain), float64 does not (it evaluates the chain), the 50-digit closed form does."""
-    _with_closed_form_factor(monkeypatch, wrong_z)
+def test_a_closed_form_slip_is_seen_at_50_digits(monkeypatch, slip, det_fails, orthogonality_fails):
+    """A closed form that is not the product of its factors (here: `slip` times it): the proof by
+    construction cannot see it (it reads the chain), float64 does not (it evaluates the chain factor by
+    factor), the 50-digit closed form does."""
+    from fixturegen.derivation import chain as chain_module
+
+    right = chain_module.product
+    monkeypatch.setattr(chain_module, "product", lambda rotations: slip * right(rotations))
     symbols = [TILT, INDEX]
     chain = (Rotation("z", INDEX), Rotation("x", TILT))
     with mpmath.workdps(DIGITS):
