@@ -168,3 +168,13 @@ def test_verify_as_a_process_keeps_its_exit_status_and_output(tmp_path):
     status, out, err = run(tmp_path / "missing.yaml")
     assert status == 2 and out == "" and err.count("\n") == 1 and "Traceback" not in err
     assert f"{tmp_path / 'missing.yaml'}: file not found" in err
+
+
+def test_verify_in_process_leaves_the_collector_alone(run_cli):
+    """cli.main.run pauses and freezes the collector for its own process; `main` called in-process must not."""
+    import gc
+
+    frozen, enabled = gc.get_freeze_count(), gc.isenabled()
+    status, _, _ = run_cli("verify", FIXTURES / "stations" / "flat.yaml")
+    assert status == 0
+    assert (gc.get_freeze_count(), gc.isenabled()) == (frozen, enabled)

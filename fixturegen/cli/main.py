@@ -12,12 +12,15 @@ import argparse
 import json
 import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from .. import __version__
 from ..errors import FixtureError, Location, UnplacedInputError, current_input
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
+#: Whether `main` runs as the command of a process of its own (`run`), not called in a longer-lived one.
+_OWN_PROCESS = False
 
 
 def _workspace(args):
@@ -35,10 +38,29 @@ def _outside_workspace(what: str) -> FixtureError:
                         "name the files; `fixturegen init DIR` makes a workspace")
 
 
+@contextmanager
+def _long_lived_imports():
+    """Imports that make ~10^5 objects which live as long as the process (sympy's). In a process of its
+    own (`run`), the collector pauses while they are made and then freezes them, so that no collection
+    scans them again: ~0.04 s CPU of `verify` (docs/speed.md). Left alone in-process (`main`)."""
+    import gc
+
+    if not _OWN_PROCESS or not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
 def cmd_verify(args) -> int:
-    from ..derivation.derive import derive
-    from ..model.documents import load
-    from ..derivation.verify import verify
+    with _long_lived_imports():
+        from ..derivation.derive import derive
+        from ..model.documents import load
+        from ..derivation.verify import verify
 
     paths, every = args.paths, not args.paths
     if every:  # the whole workspace; a broken file is reported and the others are still verified
@@ -391,10 +413,12 @@ def run() -> None:
     exit with the objects still alive frozen (gc.freeze), so that the interpreter's last collections skip
     them. After importing sympy they are ~10^5, and those scans cost ~0.08 s CPU of a 0.5 s `verify`
     (docs/speed.md; a larger threshold for young collections saved only ~0.01 s more, so the collector
-    keeps its settings while a command runs). Every file a command writes is closed by then. Not in
-    `main()`, which callers may run many times in one long-lived process."""
+    keeps its settings while a command runs, but for `_long_lived_imports`). Every file a command writes
+    is closed by then. Not in `main()`, which callers may run many times in one long-lived process."""
     import gc
 
+    global _OWN_PROCESS
+    _OWN_PROCESS = True
     status = main()
     gc.freeze()
     sys.exit(status)
