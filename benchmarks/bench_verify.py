@@ -31,14 +31,17 @@ TARGET = 0.5
 #: What `verify` must import whatever it does.
 IMPORTS = "import numpy, sympy, mpmath, ruamel.yaml, jsonschema"
 
-#: verify of one station in stages, as cli.main.cmd_verify and cli.main.run do it; prints process_time marks.
+#: verify of one station in stages, as cli.main.cmd_verify and cli.main.run do it (the collector paused
+#: while importing, then frozen); prints process_time marks.
 STAGES = """
 import time; marks = {"start": time.process_time()}
 import gc, io, json, sys
+gc.disable()
 import numpy, sympy, mpmath, ruamel.yaml, jsonschema; marks["imports"] = time.process_time()
 from fixturegen.model.documents import load
 from fixturegen.derivation.derive import derive
-from fixturegen.derivation.verify import verify; marks["fixturegen modules"] = time.process_time()
+from fixturegen.derivation.verify import verify
+gc.freeze(); gc.enable(); marks["fixturegen modules"] = time.process_time()
 document = load(sys.argv[1]); marks["load (YAML, schema)"] = time.process_time()
 derivation = derive(document); marks["derive"] = time.process_time()
 report = verify(derivation); marks["verify()"] = time.process_time()
