@@ -85,7 +85,7 @@ _NUMPY = _Numbers(np, float, "numpy")
 def _evaluate(expr: sp.Expr, known: dict, numbers: _Numbers):
     """The value of a sympy expression from the values of its symbols in `known`, which also keeps the
     value of every subexpression: a closed form is a DAG whose subtrees repeat, and each is computed
-    once. Nodes other than numbers, +, *, powers, sin, cos and tan are handed to `sympy.lambdify`."""
+    once. Nodes other than numbers, +, *, rational powers, sin, cos and tan go to `sympy.lambdify`."""
     value = known.get(expr)
     if value is not None:
         return value
@@ -94,9 +94,10 @@ def _evaluate(expr: sp.Expr, known: dict, numbers: _Numbers):
         value = terms[0]
         for term in terms[1:]:
             value = value + term if expr.is_Add else value * term
-    elif expr.is_Pow and (expr.exp.is_Integer or expr.exp == sp.S.Half):
+    elif expr.is_Pow and expr.exp.is_Rational:
         base = _evaluate(expr.base, known, numbers)
-        value = numbers.library.sqrt(base) if expr.exp == sp.S.Half else base ** int(expr.exp)
+        value = numbers.library.sqrt(base) if expr.exp == sp.S.Half else base ** int(expr.exp) \
+            if expr.exp.is_Integer else base ** numbers.constant(expr.exp)
     elif expr.func in numbers.functions:
         value = numbers.functions[expr.func](_evaluate(expr.args[0], known, numbers))
     elif expr.is_Number or expr.is_NumberSymbol:
@@ -228,7 +229,8 @@ def _vanishes(expr) -> bool:
     False proves nothing. `expand_trig` writes sines and cosines of sums as products of those of single
     terms, then every sin(u)^k with k >= 2 becomes sin(u)^(k mod 2) (1 - cos(u)^2)^(k div 2); each step
     is an identity, so 0 at the end is a proof. For polynomials in sines and cosines of independent
-    symbols the monomials left are linearly independent functions, so a zero expression always ends at 0."""
+    symbols, with coefficients sympy writes one way only (rationals, square roots), the monomials left are
+    linearly independent functions, so a zero expression ends at 0."""
     reduced = sp.expand(sp.expand_trig(expr))
     if reduced == 0:
         return True
