@@ -480,3 +480,13 @@ def test_binary_file_given_as_a_csv_recording(run_cli, tmp_path):
     err = refused(run_cli, tmp_path, "calibrate", STANDARD_FLAT, path, "--out", tmp_path / "out")
     assert err.startswith(f"fixturegen: {path}:1:1: '\\x7fELF\\x02\\x01\\x01\\x00") and "unknown column" in err
     assert err.isascii() or all(c.isprintable() for c in err.strip()), err
+
+
+@pytest.mark.parametrize("tagged", ["!!set ", "!!binary ", "!!python/object/apply:os.system ['true'] ", "!foo "])
+def test_an_explicit_yaml_tag_is_bad_input_where_it_stands(run_cli, tmp_path, tagged):
+    """ruamel builds `!!set` on a scalar with an AttributeError (found by test_fuzz): every tag is refused."""
+    text = (FIXTURES / "fixtures" / "flat.yaml").read_text().replace("name: flat", f"name: {tagged}flat", 1)
+    err = refused(run_cli, tmp_path, "verify", write(tmp_path, "f.yaml", text))
+    line = text.splitlines().index(f"name: {tagged}flat") + 1
+    shown = tagged.split()[0]
+    assert f"f.yaml:{line}:7: YAML tag '{shown}' is not used in these files" in err

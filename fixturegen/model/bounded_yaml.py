@@ -133,6 +133,16 @@ class _EventLimits:
         return Location(self.path, mark.line + 1, mark.column + 1)
 
 
+def _refuse_tag(event, limits: _EventLimits) -> None:
+    """No file here uses explicit YAML tags (`!!set`, `!!binary`, `!foo`); refused where they stand, since
+    ruamel constructs some on the wrong kind of node with an AttributeError (`!!set` on a scalar)."""
+    tag = getattr(event, "tag", None)
+    if tag is not None:
+        shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+        raise FixtureError(limits._where(event), f"YAML tag {shown!r} is not used in these files",
+                           "remove it: values are plain scalars, lists and mappings (docs/fixture-format.md)")
+
+
 def _bounded_parser(path: Path) -> type:
     """ruamel's round-trip parser, checking each event as the composer takes it: the check runs before
     the composer recurses into a collection, and the parser itself is iterative (one pass, no recursion)."""
@@ -145,6 +155,7 @@ def _bounded_parser(path: Path) -> type:
         def get_event(self):
             event = super().get_event()
             self.limits.account(event)
+            _refuse_tag(event, self.limits)
             return event
 
     return BoundedParser
