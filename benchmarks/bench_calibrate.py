@@ -34,7 +34,6 @@ import contextlib
 import importlib.util
 import io
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -52,6 +51,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import calibrator_driver as driver  # noqa: E402
+from timing import child_cpu_seconds  # noqa: E402
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, regressors  # noqa: E402
 from oracles import stacked_lstsq  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
@@ -105,16 +105,12 @@ def median_time(function, repeat: int):
 
 
 def child_cpu(command: list[str]) -> float:
-    """CPU time (user + system) of one child process run to completion."""
+    """CPU time (user + system) of one child process run to completion, with fixturegen on its path."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     # As installed (pip byte-compiles a wheel): fixturegen's modules from their .pyc (main() compiles them),
     # not compiled anew by every process because the shell set PYTHONDONTWRITEBYTECODE.
     env.pop("PYTHONDONTWRITEBYTECODE", None)
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, env=env)
-    _, status, usage = os.wait4(process.pid, 0)
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise SystemExit(f"{command} failed")
-    return usage.ru_utime + usage.ru_stime
+    return child_cpu_seconds(command, env=env)
 
 
 def naive_table(path: Path, plan, rec) -> None:
