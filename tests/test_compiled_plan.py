@@ -173,3 +173,54 @@ def test_a_cache_that_cannot_be_written_costs_time_only(tmp_path, monkeypatch):
         plan = load_plan_for_calibration(path)
         assert type(plan.station).__name__ == "Station" and "_compiled" in plan.__dict__
     assert blocked.read_text() == "a file where the cache folder would be"
+
+
+# --- the other variant's references, turned ---------------------------------------------------------
+
+def test_the_flat_fixture_turns_its_body_by_alpha_about_x():
+    """Without compensation the flat fixture's references are those with it, turned by alpha (2 deg in the
+    fixture file) about body x: C_T^B = Ry(90) Rz(index + alpha), so the turn is Ry(90) Rz(-alpha) Ry(90)^T."""
+    from rotations import rx, ry, rz
+
+    from fixturegen.calibration.segments import constant_turn, reference_models
+
+    plan = load_plan(ROOT / "fixtures" / "plans" / "standard_flat.yaml")
+    measured, zero = reference_models(plan, "measured"), reference_models(plan, "zero")
+    alpha = np.radians(2.0)
+    want = ry(np.pi / 2) @ rz(-alpha) @ ry(np.pi / 2).T
+    assert np.allclose(want, rx(alpha), atol=1e-15) or np.allclose(want, rx(-alpha), atol=1e-15)
+    np.testing.assert_allclose(constant_turn(measured["default"], zero["default"]), want, atol=1e-14)
+    np.testing.assert_allclose(constant_turn(zero["default"], measured["default"]), want.T, atol=1e-14)
+
+
+def test_table_deviations_are_not_a_turn(tmp_path):
+    """A turntable's axis errors change the references differently at each table angle: no constant turn,
+    and the other variant is evaluated (flat_nonorthogonal: non-orthogonal axes and a tilted base)."""
+    from fixturegen.calibration.segments import constant_turn, reference_models
+
+    fixtures = copy_tree(tmp_path)
+    path = fixtures / "plans" / "standard_flat.yaml"
+    path.write_text(path.read_text().replace("stations/flat.yaml", "stations/flat_nonorthogonal.yaml"))
+    plan = load_plan(path)
+    assert constant_turn(reference_models(plan, "measured")["default"], reference_models(plan, "zero")["default"]) is None
+
+
+@pytest.mark.parametrize("name", ["standard_flat", "two_mountings_special45"])
+def test_the_turned_comparison_is_the_evaluated_one(name):
+    """calibrate_plan's other variant (turned references) against segments evaluated without deviations."""
+    from fixturegen.calibration.estimator import calibrate
+    from fixturegen.calibration.segments import reference_models, segments
+
+    plan = load_plan(ROOT / "fixtures" / "plans" / f"{name}.yaml")
+    recording = simulate(plan, load_truth(ROOT / "fixtures" / "truth" / "industrial.yaml"), 11, progress=False)
+    for compensation in (True, False):
+        run = calibrate_plan(plan, recording, FULL, compensation=compensation, progress=False)
+        direct = calibrate(segments(plan, recording, reference_models(plan, "zero" if compensation else "measured")),
+                           FULL, progress=False)
+        for triad in ("accelerometer", "gyroscope"):
+            got, want = run.comparison.solutions[triad], direct.solutions[triad]
+            np.testing.assert_allclose(got.theta, want.theta, rtol=1e-9, atol=1e-9 * np.abs(want.theta).max())
+            np.testing.assert_allclose(got.sigma, want.sigma, rtol=1e-9)
+        assert run.comparison.mean_absolute_error().keys() == direct.mean_absolute_error().keys()
+        for triad, values in direct.mean_absolute_error().items():
+            np.testing.assert_allclose(run.comparison.mean_absolute_error()[triad], values, rtol=1e-9)

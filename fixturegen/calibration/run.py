@@ -61,13 +61,19 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
     the azimuth keeps its prior), which needs them observable. A coefficient the plan does not determine is
     refused (FixtureError naming it, exit 2 in the CLI) unless `force`. `weighting`: estimator.WEIGHTINGS."""
     from .observability import PlanFunctions, analyse, bins_from_segments
-    from .segments import reference_models, segments
+    from .segments import constant_turn, reference_models, segments, turned_segments
 
     model = model or CalibrationModel()
+    chosen, other = (reference_models(plan, kind) for kind in (("measured", "zero") if compensation else
+                                                                ("zero", "measured")))
+    tests = segments(plan, recording, chosen)
+    # The other variant's references are a constant turn of these when only fixture deviations differ
+    # (segments.constant_turn): turned, not evaluated again (half of the references' cost).
+    turns = {name: constant_turn(chosen[name], other[name]) for name in dict.fromkeys(t.mounting for t in tests)}
+    other_tests = (turned_segments(tests, turns) if all(turn is not None for turn in turns.values())
+                   else segments(plan, recording, other))
     runs = {}
-    for compensated in (compensation, not compensation):
-        reference = reference_models(plan, "measured" if compensated else "zero")
-        tests = segments(plan, recording, reference)
+    for compensated, tests in ((compensation, tests), (not compensation, other_tests)):
         try:
             runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force, weighting=weighting))
         except CalibrationError as error:

@@ -81,6 +81,46 @@ def reference_models(plan: Plan, deviations: str = "measured") -> dict[str, Refe
     return models
 
 
+def constant_turn(model: ReferenceModel, other: ReferenceModel, points: int = 64) -> np.ndarray | None:
+    """R (3x3) such that `other`'s references are R times `model`'s at every table state, when the two
+    differ by a constant turn of the sensor frame; None otherwise.
+
+    Deviations of the fixture alone turn its body frame by the same rotation at every table angle (both
+    shipped fixtures: docs/calibration.md, "Fixture compensation and the gauge"), so the references
+    without them are R times those with them: specific force, earth rate and both table-rate axes alike.
+    Table deviations (a turntable's axis errors) are not such a turn. Decided numerically, at `points`
+    table states spread over whole turns of both axes (fixed, so every run decides alike): every output
+    must agree to 1e-12 of its size, where a deviation of one arcsecond would show as 5e-6.
+    """
+    rng = np.random.default_rng(20261216)
+    tilt, index = rng.uniform(-math.pi, math.pi, (2, points))
+    first, second = model.dcm(tilt, index), other.dcm(tilt, index)
+    turn = second[0] @ first[0].T
+
+    def close(got: np.ndarray, want: np.ndarray) -> bool:
+        return float(np.max(np.abs(got - want))) <= 1e-12 * max(float(np.max(np.abs(want))), 1e-300)
+
+    vectors = [*zip(model.static(tilt, index), other.static(tilt, index)),
+               (model.rates(tilt, index, 1.0, 0.0), other.rates(tilt, index, 1.0, 0.0)),
+               (model.rates(tilt, index, 0.0, 1.0), other.rates(tilt, index, 0.0, 1.0))]
+    if not close(turn @ first, second) or not all(close(mine @ turn.T, theirs) for mine, theirs in vectors):
+        return None
+    return turn
+
+
+def turned_segments(tests: list[Segment], turns: Mapping[str, np.ndarray]) -> list[Segment]:
+    """The segments with every reference turned by its mounting's `turns[mounting]` (constant_turn): the
+    other variant's segments, without evaluating its references again."""
+    import dataclasses
+
+    out = []
+    for test in tests:
+        turn = turns[test.mounting]
+        # (3, n) products viewed as (n, 3): the layout segments() gives and the estimator reads by column.
+        out.append(dataclasses.replace(test, f_ref=(turn @ test.f_ref.T).T, w_ref=(turn @ test.w_ref.T).T))
+    return out
+
+
 def _model_for(test: TestSpec, reference_model) -> ReferenceModel:
     name = test.mounting or DEFAULT_MOUNTING
     if isinstance(reference_model, ReferenceModel):
@@ -216,4 +256,4 @@ def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: L
     return tilt, index, (rate if test.axis == "tilt" else 0.0), (rate if test.axis == "index" else 0.0), True
 
 
-__all__ = ["Segment", "segments", "reference_models"]
+__all__ = ["Segment", "segments", "reference_models", "constant_turn", "turned_segments"]
