@@ -248,3 +248,42 @@ def test_npz_errors_name_the_array_and_index(tmp_path):
 
 def test_missing_file(tmp_path):
     _check(_error(tmp_path / "none.csv"), 0, "", "file not found")
+
+
+# --- NPZ: the sensor columns read into the estimator's layout ----------------------------------------
+
+def _npz_columns(n=400, seed=3):
+    rng = np.random.default_rng(seed)
+    columns = {"time_s": np.arange(n) * 0.005, "test_id": np.ones(n, dtype=np.int64)}
+    for k, name in enumerate(["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]):
+        columns[name] = rng.normal(0.0, 1.0, n) + k
+    return columns
+
+
+@pytest.mark.parametrize("save, cast", [(np.savez, None), (np.savez_compressed, None), (np.savez, np.float32),
+                                        (np.savez, ">f8")])
+def test_npz_columns_read_as_written(tmp_path, save, cast):
+    """Stored, deflated, float32 or big-endian columns: the recording holds the file's values (as float64),
+    each triad as an (n, 3) array whose columns are contiguous."""
+    columns = _npz_columns()
+    if cast is not None:
+        columns = {k: (v.astype(cast) if k.startswith(("acc", "gyr")) else v) for k, v in columns.items()}
+    path = tmp_path / "rec.npz"
+    save(path, **columns)
+    recording = read_recording(path)
+    for k, axis in enumerate("xyz"):
+        assert np.array_equal(recording.acc[:, k], columns[f"acc_{axis}"].astype(float))
+        assert np.array_equal(recording.gyr[:, k], columns[f"gyr_{axis}"].astype(float))
+    assert recording.acc.T.flags["C_CONTIGUOUS"] and recording.gyr.T.flags["C_CONTIGUOUS"]
+
+
+def test_a_damaged_npz_column_is_refused(tmp_path):
+    """One flipped byte inside a sensor column's data: zipfile's CRC-32 check, exit-2 error naming the file."""
+    path = tmp_path / "rec.npz"
+    np.savez(path, **_npz_columns())
+    raw = bytearray(path.read_bytes())
+    at = raw.index(b"acc_y.npy") + 400  # inside that member's data, past its local header and .npy header
+    raw[at] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    error = _error(path)
+    assert str(error.location.path) == str(path) and "cannot read" in error.problem and "CRC" in error.problem

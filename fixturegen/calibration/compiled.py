@@ -25,9 +25,12 @@ from __future__ import annotations
 
 import hashlib
 import pickle
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+
+import numpy
 
 from .. import __version__, resources
 from ..atomic import atomic_write
@@ -45,13 +48,17 @@ class CompiledPlan:
 
     reference_models: dict[str, dict[str, ReferenceModel]]  # "measured" | "zero" -> mounting -> model
     plan_functions: object  # observability.PlanFunctions
+    #: (from, to) variant -> mounting -> the constant turn between their references, or None (segments.constant_turn)
+    turns: dict | None = None
 
 
 @lru_cache(maxsize=1)
 def code_hash() -> str:
-    """SHA-256 of what makes an entry besides the files: fixturegen's version, templates and own code."""
+    """SHA-256 of what makes an entry besides the files: fixturegen's version, templates and own code, and
+    the Python and numpy that made it (entries hold byte code and numpy arrays)."""
     package = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256(f"format {FORMAT}\nfixturegen {__version__}\ntemplates {resources.templates_hash()}\n".encode())
+    digest = hashlib.sha256(f"format {FORMAT}\nfixturegen {__version__}\ntemplates {resources.templates_hash()}\n"
+                            f"python {sys.version}\nnumpy {numpy.__version__}\n".encode())
     for path in sorted(package.rglob("*.py")):
         digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
@@ -100,10 +107,12 @@ def _read(path: Path):
 def compile_plan(plan) -> CompiledPlan:
     """The numeric artefacts of a loaded plan (load_plan), attached to it."""
     from .observability import PlanFunctions
-    from .segments import reference_models
+    from .segments import constant_turn, reference_models
 
-    compiled = CompiledPlan({kind: reference_models(plan, kind) for kind in ("measured", "zero")},
-                            PlanFunctions.from_plan(plan))
+    models = {kind: reference_models(plan, kind) for kind in ("measured", "zero")}
+    turns = {(a, b): {name: constant_turn(models[a][name], models[b][name]) for name in models[a]}
+             for a, b in (("measured", "zero"), ("zero", "measured"))}
+    compiled = CompiledPlan(models, PlanFunctions.from_plan(plan), turns)
     plan.__dict__["_compiled"] = compiled
     return compiled
 

@@ -262,13 +262,14 @@ class TestStatistics:
 _JOINT_COLUMNS = {"accelerometer": [0, 1, 2, 3, 4, 5, 6, 10, 11, 12], "gyroscope": [0, 7, 8, 9, 1, 2, 3, 13, 14, 15]}
 
 
-def accumulate(segment: SegmentLike, block: int = 4096) -> TestStatistics:
+def accumulate(segment: SegmentLike, block: int = 4096, turn: np.ndarray | None = None) -> TestStatistics:
     """The sufficient statistics of one segment, accumulated in blocks of `block` samples.
 
     Per block the 16 distinct columns of both triads' [z, e] -- 1, f, f*f, w, acc - f, gyr - w -- are
     built as the rows of a buffer that stays in cache (contiguous rows: 2x faster than a row-major
     [z, e] here), and one Gram product per block gives S_zz, S_ze and S_ee of both triads together;
-    a row at a time this is the embedded C loop.
+    a row at a time this is the embedded C loop. `turn` (3x3): use `turn @ f_ref` and `turn @ w_ref` as the
+    references, turned block by block (the other variant of segments.constant_turn, without a copy).
     """
     time = np.asarray(segment.time, dtype=float)
     n = time.shape[0]
@@ -285,6 +286,8 @@ def accumulate(segment: SegmentLike, block: int = 4096) -> TestStatistics:
     for start in range(0, n, block):
         part = slice(start, min(n, start + block))
         f, w = f_all[:, part], w_all[:, part]
+        if turn is not None:
+            f, w = turn @ f, turn @ w
         c = columns[:, :part.stop - part.start]
         c[1:4] = f
         np.multiply(f, f, out=c[4:7])
@@ -740,8 +743,10 @@ def _test_residual(k: int, stats: TestStatistics, solutions: dict[str, TriadSolu
 
 def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),
               noise: NoiseDensities | None = None, progress: bool | None = None,
-              force: bool = False, weighting: str = "tests") -> CalibrationResult:
-    """Accumulate each segment's statistics and solve (the end-to-end estimator)."""
+              force: bool = False, weighting: str = "tests",
+              reference_turns: dict | None = None) -> CalibrationResult:
+    """Accumulate each segment's statistics and solve (the end-to-end estimator). `reference_turns`:
+    mounting -> 3x3 turn of that mounting's references (accumulate's `turn`; segments.constant_turn)."""
     segments = list(segments)
     if progress is None:  # a bar only where someone waits: long recordings on a terminal
         import sys
@@ -751,4 +756,6 @@ def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = Calibra
         from tqdm import tqdm
 
         segments = tqdm(segments, desc="accumulating tests", unit="test")
-    return solve([accumulate(segment) for segment in segments], model, noise, force, weighting)
+    turns = reference_turns or {}
+    return solve([accumulate(segment, turn=turns.get(getattr(segment, "mounting", None))) for segment in segments],
+                 model, noise, force, weighting)

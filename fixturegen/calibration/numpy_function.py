@@ -8,6 +8,8 @@ compiled plans of calibration (compiled.py) keep between runs.
 from __future__ import annotations
 
 import itertools
+import marshal
+import sys
 from typing import Any
 
 #: What lambdify's "numpy" module set puts in the namespace of the code it generates (sympy's
@@ -29,13 +31,28 @@ def _namespace() -> dict[str, Any]:
     return _NAMESPACE
 
 
+def byte_code(source: str, filename: str, marshalled: tuple[str, bytes] | None = None):
+    """The code object of `source`: from `marshalled` = (cache tag, marshal.dumps(code)) when it was made by
+    this Python (sys.implementation.cache_tag), else compiled. What pickles carry so that a process which
+    loads a compiled plan does not compile its functions again (~13 ms for a station)."""
+    if marshalled is not None and marshalled[0] == sys.implementation.cache_tag:
+        return marshal.loads(marshalled[1])
+    return compile(source, filename, "exec")
+
+
+def marshalled(code) -> tuple[str, bytes]:
+    """(cache tag, bytes) of a code object, for byte_code."""
+    return sys.implementation.cache_tag, marshal.dumps(code)
+
+
 class NumpyFunction:
     """A lambdified function of fixturegen's own expressions, callable, picklable as its source."""
 
-    def __init__(self, source: str, name: str = "_lambdifygenerated"):
+    def __init__(self, source: str, name: str = "_lambdifygenerated", code: tuple[str, bytes] | None = None):
         self.source = source
         self.name = name
         self._function = None
+        self._code = byte_code(source, f"<fixturegen lambdified {next(_NAMES)}>", code)
 
     @classmethod
     def lambdify(cls, arguments, expressions, cse: bool = True) -> "NumpyFunction":
@@ -52,7 +69,7 @@ class NumpyFunction:
             namespace = dict(_namespace())
             # Our own generated code (from the derivation, or a cache entry fixturegen wrote); a file name of
             # its own per function, so that tracebacks and profiles tell them apart.
-            exec(compile(self.source, f"<fixturegen lambdified {next(_NAMES)}>", "exec"), namespace)  # noqa: S102
+            exec(self._code, namespace)  # noqa: S102
             self._function = namespace[self.name]
         return self._function
 
@@ -60,10 +77,10 @@ class NumpyFunction:
         return self._compiled()(*arguments)
 
     def __getstate__(self) -> dict:
-        return {"source": self.source, "name": self.name}
+        return {"source": self.source, "name": self.name, "code": marshalled(self._code)}
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["source"], state["name"])
+        self.__init__(state["source"], state["name"], state.get("code"))
 
 
 __all__ = ["NumpyFunction"]

@@ -21,6 +21,7 @@ encoder values are excluded, counted and reported (`Recording.exclusions`), neve
 
 from __future__ import annotations
 
+import contextlib
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -161,6 +162,8 @@ class _Table:
         self.path, self.names, self.data = path, names, data
         self.newlines, self.raw = newlines, raw  # CSV only: byte offsets of line ends in the body
         self.header_columns = header_columns or {}
+        #: NPZ: a triad's three columns (names) -> the (3, n) array whose rows they are (_stacked_rows)
+        self.stacked: dict[tuple[str, ...], np.ndarray] = {}
 
     @property
     def is_csv(self) -> bool:
@@ -295,12 +298,57 @@ def _read_npz(path: Path) -> _Table:
         with np.load(path, allow_pickle=False) as archive:
             if not hasattr(archive, "files"):  # a bare .npy: one array, no column names
                 raise ValueError("a single array (.npy), not an archive of named columns")
-            data = {name: np.asarray(archive[name]) for name in archive.files}
+            stacked = {}
+            for names in (*RATE_COLUMNS.values(), *INCREMENT_COLUMNS.values()):
+                rows = _stacked_rows(archive, names)
+                if rows is not None:
+                    stacked[tuple(names)] = rows
+            data = {name: np.asarray(archive[name]) for name in archive.files
+                    if not any(name in names for names in stacked)}
+            for names, rows in stacked.items():
+                data.update(zip(names, rows))
+            data = {name: data[name] for name in archive.files}  # the file's order
     except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         # An empty file raises EOFError, a truncated one BadZipFile, damaged compressed data zlib.error.
         raise FixtureError(Location(path), f"cannot read {path}: {type(exc).__name__}: {exc}",
                            "give an .npz written by numpy (np.savez), complete") from None
-    return _table_from_arrays(path, data)
+    table = _table_from_arrays(path, data)
+    table.stacked = stacked
+    return table
+
+
+def _stacked_rows(archive, names: list[str]) -> np.ndarray | None:
+    """A triad's three float64 columns read straight into the rows of one (3, n) array -- the layout the
+    estimator reads, so that the recording needs no copy of them -- as np.load reads a member (its
+    format.read_array: the header, then the data in 256 KiB pieces, CRC-checked by zipfile). None when
+    the columns are not three 1-D float64 arrays of one length (np.load then reads them as they are)."""
+    if not all(name in archive.files for name in names):
+        return None
+    with contextlib.ExitStack() as stack:
+        members = []
+        for name in names:
+            member = stack.enter_context(archive.zip.open(name + ".npy"))
+            version = np.lib.format.read_magic(member)
+            readers = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+            if version not in readers:
+                return None
+            shape, _, dtype = readers[version](member)
+            if len(shape) != 1 or dtype != np.dtype("<f8"):
+                return None
+            members.append((member, shape[0]))
+        n = members[0][1]
+        if any(count != n for _, count in members):
+            return None
+        rows = np.empty((3, n))
+        piece = 1 << 15  # float64 values per read: 256 KiB, numpy's own buffer size
+        for row, (member, _) in zip(rows, members):
+            for start in range(0, n, piece):
+                count = min(piece, n - start)
+                data = member.read(8 * count)
+                if len(data) != 8 * count:
+                    raise EOFError(f"{member.name}: the file ended inside the array data")
+                row[start:start + count] = np.frombuffer(data, dtype="<f8")
+        return rows
 
 
 def _table_from_arrays(path: Path, data: Mapping[str, np.ndarray]) -> _Table:
@@ -557,6 +605,14 @@ def recording_from_arrays(columns: Mapping[str, np.ndarray], plan=None, saturati
                               allow_missing_tests)
 
 
+def _rows(table: _Table, names: list[str]) -> np.ndarray:
+    """A triad's columns as the rows of one (3, n) array: as the NPZ reader placed them, else copied."""
+    stacked = table.stacked.get(tuple(names))
+    if stacked is not None and all(table.data[name].base is stacked for name in names):
+        return stacked
+    return np.array([table.data[n] for n in names])
+
+
 def _checked_recording(table: _Table, plan, saturation, flatline_samples: int,
                        allow_missing_tests: bool = False) -> Recording:
     path = table.path
@@ -591,10 +647,9 @@ def _checked_recording(table: _Table, plan, saturation, flatline_samples: int,
     keep = ~bad if exclusions else slice(None)  # no copies of the columns when every row is kept
     starts = block_starts(test_id)
     first_time = {int(test_id[s]): float(time[s]) for s in starts}
-    # (n, 3) views of (3, n) copies: each column is copied contiguously (column_stack's strided
-    # writes cost twice as much), and the estimator reads them by column.
-    acc = np.array([table.data[n] for n in columns["acc"]]).T[keep]
-    gyr = np.array([table.data[n] for n in columns["gyr"]]).T[keep]
+    # (n, 3) views of (3, n) arrays, the estimator reads them by column: as the NPZ reader placed them, else
+    # each column copied contiguously (column_stack's strided writes cost twice as much).
+    acc, gyr = (_rows(table, columns[triad]).T[keep] for triad in ("acc", "gyr"))
     dv = dth = None
     if is_increment:
         dv, dth = acc, gyr

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..atomic import atomic_write
 from ..errors import FixtureError, Location
-from .numpy_function import NumpyFunction
+from .numpy_function import NumpyFunction, byte_code, marshalled
 
 if TYPE_CHECKING:
     from ..derivation.derive import StationDerivation
@@ -41,6 +41,7 @@ _OUTPUTS = (("f_B", (3,)), ("w_B", (3,)), ("rate_tilt", (3,)), ("rate_index", (3
 _MODULES: dict[str, ModuleType] = {}
 #: (source, file name) of each compiled module, by key: what a pickled ReferenceModel carries.
 _SOURCES: dict[str, tuple[str, str]] = {}
+_CODES: dict[str, object] = {}
 
 
 def cache_dir() -> Path:
@@ -88,13 +89,16 @@ def generated_module(derivation: StationDerivation) -> ModuleType:
     return _MODULES[key]
 
 
-def _compiled_module(key: str, source: str, filename: str, station: str) -> ModuleType:
-    """The module of `source` (rendered numpy functions, keyed by freshness hash), compiled once per process."""
+def _compiled_module(key: str, source: str, filename: str, station: str,
+                     code: tuple[str, bytes] | None = None) -> ModuleType:
+    """The module of `source` (rendered numpy functions, keyed by freshness hash), compiled once per process
+    (or loaded from `code`, numpy_function.byte_code)."""
     if key not in _MODULES:
         module = ModuleType(f"fixturegen_numpy_{station}_{key[:12]}")
         module.__file__ = filename
-        exec(compile(source, filename, "exec"), module.__dict__)  # our own rendered code, keyed by hash
-        _MODULES[key], _SOURCES[key] = module, (source, filename)
+        compiled = byte_code(source, filename, code)
+        exec(compiled, module.__dict__)  # our own rendered code, keyed by hash
+        _MODULES[key], _SOURCES[key], _CODES[key] = module, (source, filename), compiled
     return _MODULES[key]
 
 
@@ -163,7 +167,8 @@ class ReferenceModel:
         ReferenceModel pickles and loads without sympy (calibration/compiled.py)."""
         state = {k: v for k, v in self.__dict__.items() if k not in ("derivation", "_module")}
         if self._module is not None:
-            state["_module_source"] = (*_SOURCES[self._module_key], self.station_name)
+            state["_module_source"] = (*_SOURCES[self._module_key], self.station_name,
+                                       marshalled(_CODES[self._module_key]))
         return state
 
     def __setstate__(self, state: dict) -> None:

@@ -61,21 +61,22 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
     the azimuth keeps its prior), which needs them observable. A coefficient the plan does not determine is
     refused (FixtureError naming it, exit 2 in the CLI) unless `force`. `weighting`: estimator.WEIGHTINGS."""
     from .observability import PlanFunctions, analyse, bins_from_segments
-    from .segments import constant_turn, reference_models, segments, turned_segments
+    from .segments import reference_models, reference_turns, segments
 
     model = model or CalibrationModel()
-    chosen, other = (reference_models(plan, kind) for kind in (("measured", "zero") if compensation else
-                                                                ("zero", "measured")))
-    tests = segments(plan, recording, chosen)
+    kind, other = ("measured", "zero") if compensation else ("zero", "measured")
+    tests = segments(plan, recording, reference_models(plan, kind))
     # The other variant's references are a constant turn of these when only fixture deviations differ
-    # (segments.constant_turn): turned, not evaluated again (half of the references' cost).
-    turns = {name: constant_turn(chosen[name], other[name]) for name in dict.fromkeys(t.mounting for t in tests)}
-    other_tests = (turned_segments(tests, turns) if all(turn is not None for turn in turns.values())
-                   else segments(plan, recording, other))
+    # (segments.constant_turn): turned inside the accumulation, not evaluated again.
+    turns = reference_turns(plan, kind, other, dict.fromkeys(t.mounting for t in tests))
+    variants = [(compensation, tests, None),
+                (not compensation, tests, turns) if turns is not None else
+                (not compensation, segments(plan, recording, reference_models(plan, other)), None)]
     runs = {}
-    for compensated, tests in ((compensation, tests), (not compensation, other_tests)):
+    for compensated, tests, turned in variants:
         try:
-            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force, weighting=weighting))
+            runs[compensated] = (tests, calibrate(tests, model, progress=progress, force=force, weighting=weighting,
+                                                  reference_turns=turned))
         except CalibrationError as error:
             rank = "not observable" in str(error) or "no test excites" in str(error)  # forcing cannot help
             raise FixtureError(Location(str(plan.path), field="model"), str(error),

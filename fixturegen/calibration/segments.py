@@ -108,17 +108,16 @@ def constant_turn(model: ReferenceModel, other: ReferenceModel, points: int = 64
     return turn
 
 
-def turned_segments(tests: list[Segment], turns: Mapping[str, np.ndarray]) -> list[Segment]:
-    """The segments with every reference turned by its mounting's `turns[mounting]` (constant_turn): the
-    other variant's segments, without evaluating its references again."""
-    import dataclasses
-
-    out = []
-    for test in tests:
-        turn = turns[test.mounting]
-        # (3, n) products viewed as (n, 3): the layout segments() gives and the estimator reads by column.
-        out.append(dataclasses.replace(test, f_ref=(turn @ test.f_ref.T).T, w_ref=(turn @ test.w_ref.T).T))
-    return out
+def reference_turns(plan: Plan, kind: str, other: str, mountings) -> dict[str, np.ndarray] | None:
+    """mounting -> the constant turn from `kind`'s references ("measured" | "zero") to `other`'s, for every
+    one of `mountings`; None when one of them has none. A compiled plan brings them decided."""
+    compiled = plan.__dict__.get("_compiled")
+    turns = getattr(compiled, "turns", None)
+    if turns is None or (kind, other) not in turns:
+        first, second = reference_models(plan, kind), reference_models(plan, other)
+        turns = {(kind, other): {name: constant_turn(first[name], second[name]) for name in first}}
+    found = {name: turns[(kind, other)].get(name) for name in mountings}
+    return found if all(turn is not None for turn in found.values()) else None
 
 
 def _model_for(test: TestSpec, reference_model) -> ReferenceModel:
@@ -256,4 +255,4 @@ def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: L
     return tilt, index, (rate if test.axis == "tilt" else 0.0), (rate if test.axis == "index" else 0.0), True
 
 
-__all__ = ["Segment", "segments", "reference_models", "constant_turn", "turned_segments"]
+__all__ = ["Segment", "segments", "reference_models", "constant_turn", "reference_turns"]
