@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import earth
-from ..attitude import skew
+from ..attitude import cross_rows, skew
 from ..calibration.imu_model import ImuModel
 from .strapdown import InitialState
 from ..calibration.simulate import G0, Truth, gauss_markov, quantise
@@ -158,18 +158,27 @@ def rotation_passive(theta: np.ndarray) -> np.ndarray:
     return np.eye(3) - s1[..., None, None] * k + s2[..., None, None] * (k @ k)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross; for rows of equal (n, 3) arrays written out (attitude.cross_rows: the same numbers, ~3x faster
+    on the long records here)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.ndim == 2 and a.shape == b.shape and a.shape[1] == 3:
+        return cross_rows(a, b)
+    return np.cross(a, b)
+
+
 def _rotation_minus_identity_times(theta: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """``(exp(-[theta x]) - I) x`` per row, without forming the matrices."""
     s1, s2, _ = _coefficients(np.linalg.norm(theta, axis=-1))
-    cross = np.cross(theta, vectors)
-    return -s1[:, None] * cross + s2[:, None] * np.cross(theta, cross)
+    cross = _cross(theta, vectors)
+    return -s1[:, None] * cross + s2[:, None] * _cross(theta, cross)
 
 
 def body_rate_from_rotation_vector(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
     """Angular velocity of the frame ``exp(-[theta x])`` relative to R, in its own axes: ``J_r(theta) theta'``."""
     _, s2, s3 = _coefficients(np.linalg.norm(theta, axis=-1))
-    cross = np.cross(theta, theta_dot)
-    return theta_dot - s2[..., None] * cross + s3[..., None] * np.cross(theta, cross)
+    cross = _cross(theta, theta_dot)
+    return theta_dot - s2[..., None] * cross + s3[..., None] * _cross(theta, cross)
 
 
 def _multisine(rng: np.random.Generator, psd: float, band: tuple, duration: float, length: int) -> np.ndarray:
@@ -219,7 +228,8 @@ def vibration_motion(spectrum: VibrationSpectrum, duration_s: float, sample_rate
     c_n_rest = np.asarray(c_n_rest, dtype=float)
     g_n = np.array([0.0, 0.0, gravity])
     w_ie_n = earth.earth_rate_ned(lat)
-    f_rest = (a_n - g_n + 2.0 * np.cross(w_ie_n, v_n)) @ c_n_rest.T  # specific force in R
+    coriolis_n = 2.0 * cross_rows(np.broadcast_to(w_ie_n, v_n.shape), v_n)
+    f_rest = (a_n - g_n + coriolis_n) @ c_n_rest.T  # specific force in R
     w_ie_rest = c_n_rest @ w_ie_n
 
     # Linear parts exactly, non-linear remainders by Simpson on [t_k, t_k + dt/2, t_k + dt].
@@ -233,7 +243,7 @@ def vibration_motion(spectrum: VibrationSpectrum, duration_s: float, sample_rate
 
     epochs = slice(0, None, 2)
     v_rest = v_n[epochs] @ c_n_rest.T
-    coriolis = simpson(2.0 * np.cross(w_ie_n, v_n) @ c_n_rest.T)
+    coriolis = simpson(coriolis_n @ c_n_rest.T)
     dv = (np.diff(v_rest, axis=0) - np.tile(c_n_rest @ g_n, (n, 1)) * dt + coriolis + simpson(f_extra))
     dtheta = np.diff(theta[epochs], axis=0) + w_ie_rest * dt + simpson(w_extra)
     return VibrationRecord(dt=dt, dtheta=dtheta, dv=dv, f_squared=simpson(f_body * f_body),
