@@ -362,7 +362,7 @@ def test_cortex_m4_firmware_builds_through_both_fragments_and_matches_the_host(s
     point = np.array([[0.5, 1.0, 0.25, 0.75, 9.81, 0.001, -0.002]], dtype=np.float32).astype(np.float64)
     f, w = Reference(derivations["special45"]).reference(point)
     from fixturegen import __version__
-    from fixturegen.model.documents import file_hash
+    from fixturegen.hashing import file_hash
 
     for how, elf in elves.items():
         status, text = cortex_m4.qemu_run(elf)

@@ -49,7 +49,7 @@ class CompiledPlan:
     reference_models: dict[str, dict[str, ReferenceModel]]  # "measured" | "zero" -> mounting -> model
     plan_functions: object  # observability.PlanFunctions
     #: (from, to) variant -> mounting -> the constant turn between their references, or None (segments.constant_turn)
-    turns: dict | None = None
+    turns: dict
 
 
 @lru_cache(maxsize=1)
@@ -107,11 +107,10 @@ def _read(path: Path):
 def compile_plan(plan) -> CompiledPlan:
     """The numeric artefacts of a loaded plan (load_plan), attached to it."""
     from .observability import PlanFunctions
-    from .segments import constant_turn, reference_models
+    from .segments import reference_models, turns_between
 
     models = {kind: reference_models(plan, kind) for kind in ("measured", "zero")}
-    turns = {(a, b): {name: constant_turn(models[a][name], models[b][name]) for name in models[a]}
-             for a, b in (("measured", "zero"), ("zero", "measured"))}
+    turns = {pair: turns_between(plan, *pair) for pair in (("measured", "zero"), ("zero", "measured"))}
     compiled = CompiledPlan(models, PlanFunctions.from_plan(plan), turns)
     plan.__dict__["_compiled"] = compiled
     return compiled

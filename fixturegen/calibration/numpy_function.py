@@ -1,8 +1,9 @@
 """numpy functions that sympy's `lambdify` writes, kept as their source text.
 
 A `NumpyFunction` runs exactly the code lambdify generated, in the namespace lambdify gives it
-(numpy's and numpy.linalg's names, `I = 1j`), so its numbers are lambdify's. Unlike lambdify's function it pickles as text and runs without importing sympy: what the
-compiled plans of calibration (compiled.py) keep between runs.
+(numpy's and numpy.linalg's names, `I = 1j`), so its numbers are lambdify's. Unlike lambdify's function
+it pickles (as its source and byte code) and runs without importing sympy: what the compiled plans of
+calibration (compiled.py) keep between runs.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 
 #: What lambdify's "numpy" module set puts in the namespace of the code it generates (sympy's
 #: utilities/lambdify.py, MODULES["numpy"]: `import numpy; from numpy import *; from numpy.linalg import *`,
-#: then I = 1j and heaviside). Taken from the modules' attributes rather than by `import *`, which would
+#: then I = 1j; heaviside is numpy's own name). Taken from the modules' attributes rather than by `import *`, which would
 #: load numpy's lazy submodules (f2py, testing: a tenth of a second) that generated code never uses.
 _NAMESPACE: dict[str, Any] = {}
 _NAMES = itertools.count()
@@ -27,7 +28,7 @@ def _namespace() -> dict[str, Any]:
 
         _NAMESPACE.update({k: v for k, v in vars(numpy).items() if not k.startswith("__")})
         _NAMESPACE.update({k: v for k, v in vars(numpy.linalg).items() if not k.startswith("_")})
-        _NAMESPACE.update(numpy=numpy, I=1j, heaviside=numpy.heaviside)
+        _NAMESPACE.update(numpy=numpy, I=1j)
     return _NAMESPACE
 
 

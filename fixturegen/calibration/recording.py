@@ -298,16 +298,10 @@ def _read_npz(path: Path) -> _Table:
         with np.load(path, allow_pickle=False) as archive:
             if not hasattr(archive, "files"):  # a bare .npy: one array, no column names
                 raise ValueError("a single array (.npy), not an archive of named columns")
-            stacked = {}
-            for names in (*RATE_COLUMNS.values(), *INCREMENT_COLUMNS.values()):
-                rows = _stacked_rows(archive, names)
-                if rows is not None:
-                    stacked[tuple(names)] = rows
-            data = {name: np.asarray(archive[name]) for name in archive.files
-                    if not any(name in names for names in stacked)}
-            for names, rows in stacked.items():
-                data.update(zip(names, rows))
-            data = {name: data[name] for name in archive.files}  # the file's order
+            stacked = {tuple(names): rows for names in (*RATE_COLUMNS.values(), *INCREMENT_COLUMNS.values())
+                       if (rows := _stacked_rows(archive, names)) is not None}
+            placed = {name: row for names, rows in stacked.items() for name, row in zip(names, rows)}
+            data = {name: placed[name] if name in placed else np.asarray(archive[name]) for name in archive.files}
     except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         # An empty file raises EOFError, a truncated one BadZipFile, damaged compressed data zlib.error.
         raise FixtureError(Location(path), f"cannot read {path}: {type(exc).__name__}: {exc}",
@@ -315,6 +309,10 @@ def _read_npz(path: Path) -> _Table:
     table = _table_from_arrays(path, data)
     table.stacked = stacked
     return table
+
+
+#: numpy's readers of the .npy header versions it writes (np.lib.format).
+_NPY_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 
 
 def _stacked_rows(archive, names: list[str]) -> np.ndarray | None:
@@ -329,10 +327,9 @@ def _stacked_rows(archive, names: list[str]) -> np.ndarray | None:
         for name in names:
             member = stack.enter_context(archive.zip.open(name + ".npy"))
             version = np.lib.format.read_magic(member)
-            readers = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
-            if version not in readers:
+            if version not in _NPY_HEADER_READERS:
                 return None
-            shape, _, dtype = readers[version](member)
+            shape, _, dtype = _NPY_HEADER_READERS[version](member)
             if len(shape) != 1 or dtype != np.dtype("<f8"):
                 return None
             members.append((member, shape[0]))

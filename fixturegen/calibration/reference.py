@@ -39,9 +39,6 @@ if TYPE_CHECKING:
 #: Outputs of the lambdified function, in order, with their shapes.
 _OUTPUTS = (("f_B", (3,)), ("w_B", (3,)), ("rate_tilt", (3,)), ("rate_index", (3,)), ("C_N_X", (3, 3)))
 _MODULES: dict[str, ModuleType] = {}
-#: (source, file name) of each compiled module, by key: what a pickled ReferenceModel carries.
-_SOURCES: dict[str, tuple[str, str]] = {}
-_CODES: dict[str, object] = {}
 
 
 def cache_dir() -> Path:
@@ -92,13 +89,15 @@ def generated_module(derivation: StationDerivation) -> ModuleType:
 def _compiled_module(key: str, source: str, filename: str, station: str,
                      code: tuple[str, bytes] | None = None) -> ModuleType:
     """The module of `source` (rendered numpy functions, keyed by freshness hash), compiled once per process
-    (or loaded from `code`, numpy_function.byte_code)."""
+    (or loaded from `code`, numpy_function.byte_code). It keeps what a pickled ReferenceModel carries of it
+    as `__fixturegen_source__`: (key, source, file name, station, byte code)."""
     if key not in _MODULES:
         module = ModuleType(f"fixturegen_numpy_{station}_{key[:12]}")
         module.__file__ = filename
         compiled = byte_code(source, filename, code)
         exec(compiled, module.__dict__)  # our own rendered code, keyed by hash
-        _MODULES[key], _SOURCES[key], _CODES[key] = module, (source, filename), compiled
+        module.__fixturegen_source__ = (key, source, filename, station, compiled)
+        _MODULES[key] = module
     return _MODULES[key]
 
 
@@ -159,23 +158,21 @@ class ReferenceModel:
         self.functions = functions
         self._module = generated_module(station_derivation) if functions == "generated" else None
         self._function = _lambdified(station_derivation) if functions == "lambdify" else None
-        self._module_key = next((k for k, m in _MODULES.items() if m is self._module), None)
-        self.station_name = station_derivation.station.name
 
     def __getstate__(self) -> dict:
         """Everything but the derivation (sympy) and the compiled module, which travels as its source: a
         ReferenceModel pickles and loads without sympy (calibration/compiled.py)."""
         state = {k: v for k, v in self.__dict__.items() if k not in ("derivation", "_module")}
         if self._module is not None:
-            state["_module_source"] = (*_SOURCES[self._module_key], self.station_name,
-                                       marshalled(_CODES[self._module_key]))
+            *text, code = self._module.__fixturegen_source__
+            state["_module_source"] = (*text, marshalled(code))
         return state
 
     def __setstate__(self, state: dict) -> None:
         source = state.pop("_module_source", None)
         self.__dict__.update(state, derivation=None, _module=None)
         if source is not None:
-            self._module = _compiled_module(self._module_key, *source)
+            self._module = _compiled_module(*source)
 
     def _evaluate(self, tilt, index, parts=("reference", "rate_axes", "dcm")) -> dict[str, np.ndarray]:
         tilt = np.atleast_1d(np.asarray(tilt, dtype=float))

@@ -37,7 +37,6 @@ import numpy as np
 from ..atomic import atomic_write
 from .estimator import AXES, NOISY_TEST_FACTOR, TRIADS, CalibrationResult
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
-from ..hashing import file_hash  # noqa: F401  (re-exported: cli, benchmarks)
 from ..units import ARCSEC
 
 SCHEMA = "fixturegen.calibration/1"

@@ -69,9 +69,8 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
     # The other variant's references are a constant turn of these when only fixture deviations differ
     # (segments.constant_turn): turned inside the accumulation, not evaluated again.
     turns = reference_turns(plan, kind, other, dict.fromkeys(t.mounting for t in tests))
-    variants = [(compensation, tests, None),
-                (not compensation, tests, turns) if turns is not None else
-                (not compensation, segments(plan, recording, reference_models(plan, other)), None)]
+    other_tests = tests if turns is not None else segments(plan, recording, reference_models(plan, other))
+    variants = [(compensation, tests, None), (not compensation, other_tests, turns)]
     runs = {}
     for compensated, tests, turned in variants:
         try:

@@ -108,15 +108,18 @@ def constant_turn(model: ReferenceModel, other: ReferenceModel, points: int = 64
     return turn
 
 
+def turns_between(plan: Plan, kind: str, other: str) -> dict[str, np.ndarray | None]:
+    """mounting -> constant_turn from `kind`'s references ("measured" | "zero") to `other`'s, every mounting."""
+    first, second = reference_models(plan, kind), reference_models(plan, other)
+    return {name: constant_turn(first[name], second[name]) for name in first}
+
+
 def reference_turns(plan: Plan, kind: str, other: str, mountings) -> dict[str, np.ndarray] | None:
-    """mounting -> the constant turn from `kind`'s references ("measured" | "zero") to `other`'s, for every
-    one of `mountings`; None when one of them has none. A compiled plan brings them decided."""
+    """mounting -> the constant turn from `kind`'s references to `other`'s, for every one of `mountings`;
+    None when one of them has none. A compiled plan brings them decided (compiled.compile_plan)."""
     compiled = plan.__dict__.get("_compiled")
-    turns = getattr(compiled, "turns", None)
-    if turns is None or (kind, other) not in turns:
-        first, second = reference_models(plan, kind), reference_models(plan, other)
-        turns = {(kind, other): {name: constant_turn(first[name], second[name]) for name in first}}
-    found = {name: turns[(kind, other)].get(name) for name in mountings}
+    turns = compiled.turns[(kind, other)] if compiled is not None else turns_between(plan, kind, other)
+    found = {name: turns.get(name) for name in mountings}
     return found if all(turn is not None for turn in found.values()) else None
 
 
@@ -255,4 +258,4 @@ def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: L
     return tilt, index, (rate if test.axis == "tilt" else 0.0), (rate if test.axis == "index" else 0.0), True
 
 
-__all__ = ["Segment", "segments", "reference_models", "constant_turn", "reference_turns"]
+__all__ = ["Segment", "segments", "reference_models", "constant_turn", "turns_between", "reference_turns"]

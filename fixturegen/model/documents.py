@@ -26,7 +26,7 @@ from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.scalarstring import DoubleQuotedScalarString, SingleQuotedScalarString
 
 from .. import earth, resources
-from ..hashing import file_hash, source_hash  # noqa: F401  (file_hash re-exported)
+from ..hashing import source_hash
 from ..workspace import documents_below, relative
 from .bounded_yaml import read_yaml
 from .rotation import Rotation
