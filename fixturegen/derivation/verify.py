@@ -96,8 +96,12 @@ def _evaluate(expr: sp.Expr, known: dict, numbers: _Numbers):
             value = value + term if expr.is_Add else value * term
     elif expr.is_Pow and expr.exp.is_Rational:
         base = _evaluate(expr.base, known, numbers)
-        value = numbers.library.sqrt(base) if expr.exp == sp.S.Half else base ** int(expr.exp) \
-            if expr.exp.is_Integer else base ** numbers.constant(expr.exp)
+        if expr.exp == sp.S.Half:
+            value = numbers.library.sqrt(base)
+        elif expr.exp.is_Integer:
+            value = base ** int(expr.exp)
+        else:
+            value = base ** numbers.constant(expr.exp)
     elif expr.func in numbers.functions:
         value = numbers.functions[expr.func](_evaluate(expr.args[0], known, numbers))
     elif expr.is_Number or expr.is_NumberSymbol:
