@@ -443,16 +443,49 @@ def _solve_spd(matrix: np.ndarray, rhs: np.ndarray, names: list[str], what: str)
     return solution, covariance
 
 
-def _normal_equations(statistics: Sequence[TestStatistics], triad: str, basis: np.ndarray,
-                      weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class _TriadStack:
+    """One triad's sums of every test, stacked along a first axis of tests: the solver works on these
+    arrays at once instead of test by test (the same sums; only the order of the additions differs)."""
+
+    n: np.ndarray  # (tests,)
+    S_zz: np.ndarray  # (tests, 7, 7)
+    S_ze: np.ndarray  # (tests, 7, 3)
+    S_ee_diagonal: np.ndarray  # (tests, 3)
+
+    @classmethod
+    def of(cls, statistics: Sequence[TestStatistics], triad: str) -> "_TriadStack":
+        sums = [s.triads[triad] for s in statistics]
+        return cls(np.array([t.n for t in sums], dtype=float), np.array([t.S_zz for t in sums]),
+                   np.array([t.S_ze for t in sums]), np.array([np.diag(t.S_ee) for t in sums]))
+
+    @property
+    def mean_z(self) -> np.ndarray:
+        return self.S_zz[:, 0] / self.n[:, None]  # z[0] == 1: the first row of S_zz is sum z
+
+    @property
+    def mean_e(self) -> np.ndarray:
+        return self.S_ze[:, 0] / self.n[:, None]
+
+    def residual_sum_of_squares(self, theta: np.ndarray) -> np.ndarray:
+        """(tests, 3): per test and sensor axis the sum over samples of (e - Theta z)^2, from the sums alone."""
+        return (self.S_ee_diagonal - 2 * np.einsum("ij,tji->ti", theta, self.S_ze)
+                + np.einsum("ij,tjk,ik->ti", theta, self.S_zz, theta))
+
+    def mean_residual(self, theta: np.ndarray) -> np.ndarray:
+        """(tests, 3): each test's mean of e - Theta z."""
+        return self.mean_e - self.mean_z @ theta.T
+
+
+def _normal_equations(stack: _TriadStack, basis: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The triad's normal equations in its coefficients: B^T A B, B^T r, with A (21x21) block diagonal per
     sensor axis i, A_i = sum_t w_ti S_zz, r_i = sum_t w_ti S_ze[:, i] (weights per test and axis, (tests, 3)),
     and B the model's basis (a shared symmetric-K coefficient adds two sensor axes' equations)."""
     matrix, rhs = np.zeros((21, 21)), np.zeros(21)
     for axis in range(3):
         rows = slice(7 * axis, 7 * axis + 7)
-        matrix[rows, rows] = sum(w[axis] * s.triads[triad].S_zz for w, s in zip(weights, statistics))
-        rhs[rows] = sum(w[axis] * s.triads[triad].S_ze[:, axis] for w, s in zip(weights, statistics))
+        matrix[rows, rows] = np.tensordot(weights[:, axis], stack.S_zz, 1)
+        rhs[rows] = weights[:, axis] @ stack.S_ze[:, :, axis]
     return basis.T @ matrix @ basis, basis.T @ rhs
 
 
@@ -462,11 +495,11 @@ def _residual_sum_of_squares(stats: TriadStatistics, theta: np.ndarray) -> np.nd
             + np.einsum("ij,jk,ik->i", theta, stats.S_zz, theta))
 
 
-def _solve_triad(statistics: Sequence[TestStatistics], triad: str, model: CalibrationModel,
+def _solve_triad(stack: _TriadStack, triad: str, model: CalibrationModel,
                  weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(values, covariance for unit-variance weights, Theta) of one triad's weighted least squares."""
     basis = model.basis(triad)
-    matrix, rhs = _normal_equations(statistics, triad, basis, weights)
+    matrix, rhs = _normal_equations(stack, basis, weights)
     values, covariance = _solve_spd(matrix, rhs, model.parameter_names(triad), triad)
     return values, covariance, (basis @ values).reshape(3, 7)
 
@@ -477,51 +510,44 @@ def _solve_triad(statistics: Sequence[TestStatistics], triad: str, model: Calibr
 WEIGHTINGS = ("tests", "pooled")
 
 
-def _within_test_density(stats: TestStatistics, triad: str, theta: np.ndarray) -> tuple[np.ndarray, int]:
-    """(squares, dof): per axis the sum of squared residuals about the test's own mean residual, scaled by
-    1/fs so that its expectation is density^2 per degree of freedom, and its n - 1 degrees of freedom.
-    About the test's own mean: a shifted test mean (bias instability) is not white noise."""
-    triad_stats = stats.triads[triad]
-    mean = triad_stats.mean_e - theta @ triad_stats.mean_z
-    squares = _residual_sum_of_squares(triad_stats, theta) - triad_stats.n * mean ** 2
-    return np.maximum(squares, 0.0) / stats.sample_rate, triad_stats.n - 1
-
-
-def _test_densities(statistics: Sequence[TestStatistics], triad: str, model: CalibrationModel,
+def _test_densities(statistics: Sequence[TestStatistics], stack: _TriadStack, triad: str, model: CalibrationModel,
                     rates: np.ndarray, used: np.ndarray, weighting: str) -> tuple[np.ndarray, np.ndarray]:
     """(tests, 3) noise density per test and sensor axis, and the (3,) summary density, both from the
     residuals of an equally weighted first solution."""
     unit = np.where(used, 1.0 / rates, 0.0)[:, None].repeat(3, axis=1)  # equal per second of data
-    _, _, theta = _solve_triad(statistics, triad, model, unit)
-    users = [s for s, u in zip(statistics, used) if u]
+    _, _, theta = _solve_triad(stack, triad, model, unit)
+    rss = stack.residual_sum_of_squares(theta)
     if weighting == "pooled":
         # Squares scaled by 1/fs: their expectation is density^2 per sample, whatever the rate.
-        rss = sum(_residual_sum_of_squares(s.triads[triad], theta) / s.sample_rate for s in users)
-        dof = sum(s.n for s in users) - np.array([len(model.columns(triad, i)) for i in range(3)])
+        pooled = (rss / rates[:, None])[used].sum(axis=0)
+        dof = stack.n[used].sum() - np.array([len(model.columns(triad, i)) for i in range(3)])
         if np.any(dof <= 0):
-            raise CalibrationError(f"{triad}: {dof.min()} degrees of freedom left for the noise estimate")
-        density = np.sqrt(rss / dof)
+            raise CalibrationError(f"{triad}: {dof.min():.0f} degrees of freedom left for the noise estimate")
+        density = np.sqrt(pooled / dof)
         return np.where(used[:, None], density[None, :], np.nan), density
-    within = [_within_test_density(s, triad, theta) for s in statistics]
-    own = np.array([u and not s.mean_only and dof > 0 for s, u, (_, dof) in zip(statistics, used, within)])
+    # Within each test: the squares about the test's own mean residual, scaled by 1/fs so that their
+    # expectation is density^2 per degree of freedom (n - 1). About the test's own mean: a shifted test
+    # mean (bias instability) is not white noise.
+    squares = np.maximum(rss - stack.n[:, None] * stack.mean_residual(theta) ** 2, 0.0) / rates[:, None]
+    dof = stack.n - 1
+    mean_only = np.array([s.mean_only for s in statistics])
+    own = used & ~mean_only & (dof > 0)
     if not own.any():
         raise CalibrationError(f"{triad}: no test whose own samples give its noise level (only turn tests)")
     densities = np.full((len(statistics), 3), np.nan)
-    for k in np.flatnonzero(own):
-        squares, dof = within[k]
-        densities[k] = np.sqrt(squares / dof)
+    densities[own] = np.sqrt(squares[own] / dof[own, None])
+    groups = np.array([s.group for s in statistics], dtype=object)
     for group in {s.group for s, o in zip(statistics, own) if o and s.group is not None}:
-        members = [k for k in np.flatnonzero(own) if statistics[k].group == group]
-        pooled = np.sqrt(sum(within[k][0] for k in members) / sum(within[k][1] for k in members))
-        densities[members] = pooled
-    summary = np.sqrt(sum(within[k][0] for k in np.flatnonzero(own)) / sum(within[k][1] for k in np.flatnonzero(own)))
+        members = own & (groups == group)
+        densities[members] = np.sqrt(squares[members].sum(axis=0) / dof[members].sum())
+    summary = np.sqrt(squares[own].sum(axis=0) / dof[own].sum())
     # Tests that cannot measure their own noise (turns at an unknown rate profile) get the median level of
     # those that can: their samples vary with the motion, their mean does not.
     borrowed = used & ~own
     densities[borrowed] = np.median(densities[own], axis=0)
     # Noise-free data (a simulation without noise): the levels are rounding errors, meaningless as weights;
     # such an axis is weighted equally per second of data, as with pooled weights.
-    signal = np.sqrt(sum(np.diag(s.triads[triad].S_ee) for s in users) / sum(s.n for s in users))
+    signal = np.sqrt(stack.S_ee_diagonal[used].sum(axis=0) / stack.n[used].sum())
     # Below 1e-6 of the signal: no sensor is that quiet relative to its own errors; rounding and model residue.
     rounding = 1e-6 * signal / np.sqrt(np.median(rates[used])) + 1e-150
     noise_free = summary <= rounding
@@ -551,6 +577,7 @@ def solve(statistics: Sequence[TestStatistics], model: CalibrationModel = Calibr
     if weighting not in WEIGHTINGS:
         raise CalibrationError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
     rates = np.array([s.sample_rate for s in statistics])
+    stacks = {triad: _TriadStack.of(statistics, triad) for triad in TRIADS}
     solutions = {}
     for triad in TRIADS:
         names, entries = model.parameter_names(triad), model.parameter_entries(triad)
@@ -561,19 +588,20 @@ def solve(statistics: Sequence[TestStatistics], model: CalibrationModel = Calibr
             summary = noise.density(triad).copy()
             densities = np.where(used[:, None], summary[None, :], np.nan)
         else:
-            densities, summary = _test_densities(statistics, triad, model, rates, used, weighting)
+            densities, summary = _test_densities(statistics, stacks[triad], triad, model, rates, used, weighting)
         weights = np.where(used[:, None], 1.0 / (np.nan_to_num(densities, nan=1.0) ** 2 * rates[:, None]), 0.0)
-        values, covariance, theta = _solve_triad(statistics, triad, model, weights)
+        values, covariance, theta = _solve_triad(stacks[triad], triad, model, weights)
         solutions[triad] = TriadSolution(names, entries, values, covariance, theta, summary,
                                          "given" if noise is not None else
                                          ("residual" if weighting == "pooled" else "residual per test"),
                                          test_density=densities, weights=weights)
-    residuals = [_test_residual(k, s, solutions) for k, s in enumerate(statistics)]
+    residuals = _test_residuals(statistics, stacks, solutions)
     flags = flag_noisy_tests(statistics, solutions)
     for triad in TRIADS:
         # A flagged test's mean is off by its disturbance, not by the group's instability: left out of the test.
         excluded = {(f.index, f.axis) for f in flags if f.triad == triad}
-        _scatter_scale(solutions[triad], residuals, statistics, triad, model, excluded, weighting == "pooled")
+        _scatter_scale(solutions[triad], residuals, statistics, stacks[triad], triad, model, excluded,
+                       weighting == "pooled")
     result = CalibrationResult(model, solutions, residuals, statistics, flags)
     if not force:
         check_determined(result)
@@ -665,8 +693,9 @@ def _chi_square_quantile(dof: int, z: float = SCATTER_LEVEL_Z) -> float:
     return dof * (1.0 - 2.0 / (9.0 * dof) + z * np.sqrt(2.0 / (9.0 * dof))) ** 3
 
 
-def _scatter_scale(solution: TriadSolution, residuals: list, statistics: Sequence[TestStatistics], triad: str,
-                   model: CalibrationModel, excluded: set[tuple[int, int]] = frozenset(), pooled: bool = False) -> None:
+def _scatter_scale(solution: TriadSolution, residuals: list, statistics: Sequence[TestStatistics],
+                   stack: _TriadStack, triad: str, model: CalibrationModel,
+                   excluded: set[tuple[int, int]] = frozenset(), pooled: bool = False) -> None:
     """Scale the sigmas where the test means of a scatter group scatter significantly more than white noise.
 
     White-noise weights give the Cramer-Rao sigma of the model, which is honest only if the noise is
@@ -690,21 +719,23 @@ def _scatter_scale(solution: TriadSolution, residuals: list, statistics: Sequenc
         if triad in s.use:
             groups.setdefault("all" if pooled else s.scatter_group, []).append(k)
     sets = model.parameter_entry_sets(triad)
+    means = np.array([r.mean[triad] for r in residuals])  # (tests, 3)
+    mean_sigmas = np.array([r.mean_sigma[triad] for r in residuals])
+    counted = np.ones((len(statistics), 3), dtype=bool)
+    for k, axis in excluded:
+        counted[k, axis] = False
+    members_of = {group: np.array(members) for group, members in groups.items()}
     for axis in range(3):
         rows = basis[7 * axis:7 * axis + 7]
+        mean_regressors = stack.mean_z @ rows  # (tests, p)
+        leverage = np.einsum("tp,pq,tq->t", mean_regressors, covariance, mean_regressors) / mean_sigmas[:, axis] ** 2
+        normalised = (means[:, axis] / mean_sigmas[:, axis]) ** 2
         tested = {}
-        for group, members in groups.items():
-            chi2 = dof = 0.0
-            for k in members:
-                if (k, axis) in excluded:
-                    continue
-                r = residuals[k]
-                mean_regressor = statistics[k].triads[triad].mean_z @ rows
-                chi2 += float(r.mean[triad][axis] / r.mean_sigma[triad][axis]) ** 2
-                dof += 1.0 - float(mean_regressor @ covariance @ mean_regressor) / r.mean_sigma[triad][axis] ** 2
+        for group, members in members_of.items():
+            kept = members[counted[members, axis]]
+            chi2, dof = float(normalised[kept].sum()), float((1.0 - leverage[kept]).sum())
             if pooled:
-                counted = sum((k, axis) not in excluded for k in members)
-                dof = counted - sum(any(i == axis for i, _ in entries) for entries in sets)
+                dof = len(kept) - sum(any(i == axis for i, _ in entries) for entries in sets)
             tested[group] = (chi2, dof)
         total_chi2, total_dof = (sum(v[i] for v in tested.values()) for i in (0, 1))
         overall = total_dof >= 3 and total_chi2 > _chi_square_quantile(total_dof)
@@ -717,28 +748,29 @@ def _scatter_scale(solution: TriadSolution, residuals: list, statistics: Sequenc
     if np.all(scales == 1.0):
         return
     middle = np.zeros_like(covariance)
-    for k, s in enumerate(statistics):
-        for axis in range(3):
-            rows = basis[7 * axis:7 * axis + 7]
-            weight = solution.weights[k, axis] * scales[k, axis] ** 2
-            if weight:
-                middle += weight * rows.T @ s.triads[triad].S_zz @ rows
+    for axis in range(3):
+        rows = basis[7 * axis:7 * axis + 7]
+        middle += rows.T @ np.tensordot(solution.weights[:, axis] * scales[:, axis] ** 2, stack.S_zz, 1) @ rows
     solution.white_covariance = covariance
     solution.covariance = covariance @ middle @ covariance
 
 
-def _test_residual(k: int, stats: TestStatistics, solutions: dict[str, TriadSolution]) -> TestResidual:
+def _test_residuals(statistics: Sequence[TestStatistics], stacks: dict[str, _TriadStack],
+                    solutions: dict[str, TriadSolution]) -> list[TestResidual]:
+    """Every test's residuals: mean, per-sample RMS and the mean's white-noise sigma, per triad."""
+    durations = np.array([s.duration for s in statistics])
     mean, rms, mean_sigma = {}, {}, {}
     for triad in TRIADS:
-        s, theta = stats.triads[triad], solutions[triad].theta
-        mean[triad] = s.mean_e - theta @ s.mean_z
-        rms[triad] = np.sqrt(np.maximum(_residual_sum_of_squares(s, theta), 0.0) / s.n)
-        density = solutions[triad].test_density[k]
-        if triad not in stats.use:  # not fitted: its residual is shown against the triad's typical noise
-            density = solutions[triad].noise_density
-        mean_sigma[triad] = density / np.sqrt(stats.duration)
-    return TestResidual(stats.test_id, stats.type, stats.axis, stats.n, mean, rms, mean_sigma, stats.use,
-                        stats.mean_only)
+        stack, solution = stacks[triad], solutions[triad]
+        mean[triad] = stack.mean_residual(solution.theta)
+        rms[triad] = np.sqrt(np.maximum(stack.residual_sum_of_squares(solution.theta), 0.0) / stack.n[:, None])
+        # A test that does not fit the triad: its residual is shown against the triad's typical noise.
+        used = np.array([triad in s.use for s in statistics])
+        density = np.where(used[:, None], solution.test_density, solution.noise_density[None, :])
+        mean_sigma[triad] = density / np.sqrt(durations)[:, None]
+    return [TestResidual(s.test_id, s.type, s.axis, s.n, {t: mean[t][k] for t in TRIADS},
+                         {t: rms[t][k] for t in TRIADS}, {t: mean_sigma[t][k] for t in TRIADS}, s.use, s.mean_only)
+            for k, s in enumerate(statistics)]
 
 
 def calibrate(segments: Iterable[SegmentLike], model: CalibrationModel = CalibrationModel(),

@@ -110,8 +110,14 @@ def constant_turn(model: ReferenceModel, other: ReferenceModel, points: int = 64
 
 def turns_between(plan: Plan, kind: str, other: str) -> dict[str, np.ndarray | None]:
     """mounting -> constant_turn from `kind`'s references ("measured" | "zero") to `other`'s, every mounting."""
-    first, second = reference_models(plan, kind), reference_models(plan, other)
-    return {name: constant_turn(first[name], second[name]) for name in first}
+    return model_turns(reference_models(plan, kind), reference_models(plan, other))
+
+
+def model_turns(first: Mapping[str, ReferenceModel], second: Mapping[str, ReferenceModel],
+                mountings=None) -> dict[str, np.ndarray | None]:
+    """mounting -> constant_turn from `first`'s references to `second`'s, for `mountings` (default: all
+    of `first`'s)."""
+    return {name: constant_turn(first[name], second[name]) for name in (first if mountings is None else mountings)}
 
 
 def reference_turns(plan: Plan, kind: str, other: str, mountings) -> dict[str, np.ndarray] | None:
@@ -230,6 +236,7 @@ def segments(plan: Plan, recording: Recording,
     return result
 
 
+
 def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: Location):
     """(tilt, index, tilt_rate, index_rate, mean_only) of a turn test's samples.
 
@@ -258,4 +265,5 @@ def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: L
     return tilt, index, (rate if test.axis == "tilt" else 0.0), (rate if test.axis == "index" else 0.0), True
 
 
-__all__ = ["Segment", "segments", "reference_models", "constant_turn", "turns_between", "reference_turns"]
+__all__ = ["Segment", "segments", "reference_models", "constant_turn", "turns_between", "model_turns",
+           "reference_turns"]

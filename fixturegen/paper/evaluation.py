@@ -20,7 +20,7 @@ from ..calibration.imu_model import DEG_PER_HOUR, MICRO_G, ImuModel
 from ..navigation.strapdown import InitialState, NavigationResult, navigate
 from ..model.plan import Plan, TestSpec
 from ..calibration.reference import ReferenceModel
-from ..calibration.segments import reference_models, segments
+from ..calibration.segments import model_turns, reference_models, segments
 from ..calibration.simulate import Truth, simulate, true_reference_models
 from ..units import ARCMIN
 from ..navigation.vibration import VibrationRecord, corrected_increments, imu_increments
@@ -116,9 +116,16 @@ def calibrate_models(plan: Plan, recording, models: dict[str, CalibrationModel],
                      compensated: dict[str, ReferenceModel],
                      uncompensated: dict[str, ReferenceModel]) -> dict[str, CalibrationPair]:
     """Calibrate one recording under each error model, with two sets of references. The per-test
-    statistics do not depend on the model, so each reference set is accumulated once."""
-    statistics = [[accumulate(s) for s in segments(plan, recording, references)]
-                  for references in (compensated, uncompensated)]
+    statistics do not depend on the model, so each reference set is accumulated once; where the sets
+    differ by a constant turn of the sensor frame (deviations of the fixture alone: segments.constant_turn),
+    the second is the first turned inside the accumulation, not evaluated again."""
+    first = segments(plan, recording, compensated)
+    turns = model_turns(compensated, uncompensated, {s.mounting for s in first})
+    if all(turn is not None for turn in turns.values()):
+        second = [accumulate(s, turn=turns[s.mounting]) for s in first]
+    else:
+        second = [accumulate(s) for s in segments(plan, recording, uncompensated)]
+    statistics = [[accumulate(s) for s in first], second]
     return {name: CalibrationPair(model, solve(statistics[0], model), solve(statistics[1], model))
             for name, model in models.items()}
 
