@@ -14,7 +14,8 @@ from fixturegen.errors import FixtureError
 from fixturegen.model.plan import load_plan
 from fixturegen.calibration.recording import read_recording
 from fixturegen.calibration.segments import reference_models, segments
-from fixturegen.calibration.simulate import gauss_markov, load_truth, quantise, simulate, true_reference_models
+from fixturegen.calibration.simulate import (Simulator, gauss_markov, load_truth, quantise, simulate,
+                                            true_reference_models)
 
 DEG = math.pi / 180
 
@@ -135,6 +136,76 @@ def test_gauss_markov_has_its_variance_and_correlation_time():
     block = int(5 * tau / dt)
     before, after = x[block - 1:-1:block, 0], x[block::block, 0]
     assert abs(np.corrcoef(before, after)[0, 1] - math.exp(-dt / tau)) < 0.01
+
+
+def test_gauss_markov_innovations_are_white_with_the_exact_variance():
+    # An exact discretisation: b_k - phi b_(k-1) is white with variance sigma^2 (1 - phi^2), also across
+    # the blocks of 5 tau (here 250 samples, so 1600 block edges among the 400,000 samples).
+    rng = np.random.default_rng(8)
+    dt, tau, sigma = 0.01, 0.5, 3e-4
+    phi = math.exp(-dt / tau)
+    x, state = gauss_markov(rng, 400_000, dt, sigma, tau, rng.standard_normal(3) * sigma)
+    np.testing.assert_array_equal(state, x[-1])
+    innovation = x[1:] - phi * x[:-1]
+    # 4e5 samples: the sample variance has a relative standard error of 0.22 %, a correlation 0.0016.
+    np.testing.assert_allclose(innovation.var(axis=0), sigma**2 * (1 - phi**2), rtol=0.01)
+    white = (innovation[1:] * innovation[:-1]).mean(axis=0) / innovation.var(axis=0)
+    assert np.abs(white).max() < 0.008
+    lag1 = (x[1:] * x[:-1]).mean(axis=0) / x.var(axis=0)
+    np.testing.assert_allclose(lag1, phi, atol=0.002)
+
+
+def _full_noise_truth(tmp_path):
+    return load_truth(write(tmp_path / "full_noise.yaml", """
+        kind: truth
+        name: full_noise
+        imu:
+          output: increments
+          accelerometer:
+            bias: [350 ug, -220 ug, 510 ug]
+            vrw: 0.03 m/s/sqrt(h)
+            bias_instability: {sigma: 15 ug, correlation_time: 300 s}
+            quantisation: 0.05 mm/s
+          gyroscope:
+            bias: [2.5 deg/h, -1.2 deg/h, 3.8 deg/h]
+            arw: 0.05 deg/sqrt(h)
+            bias_instability: {sigma: 0.2 deg/h, correlation_time: 600 s}
+            quantisation: 0.01 arcsec
+        table: {encoders: true, angle_noise: 1 arcsec}
+        """))
+
+
+def test_a_simulator_gives_each_seed_the_recording_of_simulate(tmp_path, small_plan_path):
+    plan, truth = load_plan(small_plan_path), _full_noise_truth(tmp_path)
+    simulator = Simulator(plan, truth)
+    fields = ("time", "test_id", "acc", "gyr", "tilt", "index", "dv", "dth")
+    for seed in (3, 4, 3):  # seed 3 again: a recording leaves nothing behind in the simulator
+        ours, alone = simulator.simulate(seed), simulate(plan, truth, seed)
+        for name in fields:
+            np.testing.assert_array_equal(getattr(ours, name), getattr(alone, name), err_msg=name)
+        assert ours.first_time == alone.first_time and ours.source == alone.source
+    assert not np.array_equal(simulator.simulate(5).acc, simulator.simulate(6).acc)
+
+
+@pytest.mark.parametrize("output", ["rates", "increments"])
+def test_static_outputs_are_the_error_model_at_every_sample(small_plan_path, noise_free_truth, output):
+    # The simulator evaluates a static test at one point and broadcasts it; here the references of every
+    # sample are evaluated one by one and the error model applied to all of them.
+    plan, truth = load_plan(small_plan_path), load_truth(noise_free_truth(output))
+    model = true_reference_models(plan, truth)["default"]
+    rec = simulate(plan, truth, seed=1)
+    dt = plan.dt
+    for test in (t for t in plan.tests if not t.moves):
+        rows = rec.rows_of(test.id)
+        assert rows.size == plan.n_samples(test)
+        per_sample = [model.static(tilt, index) for tilt, index in zip(rec.tilt[rows], rec.index[rows])]
+        f = np.vstack([f for f, _ in per_sample])
+        w = np.vstack([w for _, w in per_sample])
+        acc, gyr = truth.imu.accelerometer.forward(f), truth.imu.gyroscope.forward(w, f)
+        if output == "increments":  # each increment is rate * dt, read back as increment / dt
+            acc, gyr = acc * dt / dt, gyr * dt / dt
+        np.testing.assert_array_equal(rec.acc[rows], acc)
+        np.testing.assert_array_equal(rec.gyr[rows], gyr)
 
 
 def test_same_seed_same_files_and_another_seed_differs(tmp_path, small_plan_path):

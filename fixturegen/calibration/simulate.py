@@ -28,7 +28,7 @@ from ..derivation.chain import product
 from ..errors import FixtureError, Location
 from .imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM, AccelerometerModel, GyroModel, ImuModel
 from ..model.documents import _chain
-from ..model.plan import DEFAULT_MOUNTING, Plan
+from ..model.plan import DEFAULT_MOUNTING, Plan, TestSpec
 from ..atomic import atomic_write_all, check_folder_name
 from .recording import Recording, write_recording
 from .reference import ReferenceModel
@@ -232,6 +232,39 @@ def true_reference_models(plan: Plan, truth: Truth) -> dict[str, ReferenceModel]
 
 # --- noise processes -----------------------------------------------------------------------------
 
+class _GaussMarkov:
+    """The discretisation of one first-order Gauss-Markov process at one step dt (see gauss_markov), with
+    the powers phi^k of each block length kept: a simulator reuses them test after test, seed after seed."""
+
+    def __init__(self, dt: float, sigma: float, tau: float):
+        self.phi = math.exp(-dt / tau)
+        self.drive_sigma = sigma * math.sqrt(1.0 - self.phi * self.phi)
+        self.block = max(1, int(5.0 * tau / dt))
+        self._powers: dict[int, np.ndarray] = {}
+
+    def powers(self, m: int) -> np.ndarray:
+        if m not in self._powers:
+            self._powers[m] = self.phi ** np.arange(1, m + 1)[:, None]
+        return self._powers[m]
+
+    def run(self, normals: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The samples (n, 3) driven by standard normals (n, 3), computed in their place; the last state."""
+        n = normals.shape[0]
+        if n == 0:
+            return normals, state
+        normals *= self.drive_sigma
+        for start in range(0, n, self.block):
+            block = normals[start:start + self.block]
+            powers = self.powers(block.shape[0])
+            # In place, the same operations as powers * (state + cumsum(drive / powers)): the same floats.
+            block /= powers
+            np.cumsum(block, axis=0, out=block)
+            block += state
+            block *= powers
+            state = block[-1].copy()
+        return normals, state
+
+
 def gauss_markov(rng: np.random.Generator, n: int, dt: float, sigma: float, tau: float,
                  state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """n samples (n, 3) of a first-order Gauss-Markov process b_k = phi b_(k-1) + w_k, phi = exp(-dt/tau),
@@ -242,112 +275,192 @@ def gauss_markov(rng: np.random.Generator, n: int, dt: float, sigma: float, tau:
     """
     if sigma == 0 or n == 0:
         return np.zeros((n, 3)), state
-    phi = math.exp(-dt / tau)
-    drive = rng.standard_normal((n, 3)) * (sigma * math.sqrt(1.0 - phi * phi))
-    out = np.empty((n, 3))
-    block = max(1, int(5.0 * tau / dt))
-    for start in range(0, n, block):
-        m = min(block, n - start)
-        powers = phi ** np.arange(1, m + 1)[:, None]
-        out[start:start + m] = powers * (state + np.cumsum(drive[start:start + m] / powers, axis=0))
-        state = out[start + m - 1]
-    return out, state
+    return _GaussMarkov(dt, sigma, tau).run(rng.standard_normal((n, 3)), state)
 
 
-def quantise(increments: np.ndarray, quantum: float, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def quantise(increments: np.ndarray, quantum: float, residual: np.ndarray,
+             out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Quantise increments (n, 3) to whole multiples of `quantum`, carrying the remainder from sample
-    to sample (as an INS's accumulator does), so that the error of a sum never exceeds one quantum."""
-    if quantum == 0:
-        return increments, residual
-    total = residual + np.cumsum(increments, axis=0)
-    counts = np.round(total / quantum)
-    previous = np.vstack([np.zeros((1, 3)), counts[:-1]])
-    return (counts - previous) * quantum, total[-1] - counts[-1] * quantum
+    to sample (as an INS's accumulator does), so that the error of a sum never exceeds one quantum.
+    `out`: where to write the quantised increments (default: a new array)."""
+    if quantum == 0 or len(increments) == 0:
+        if out is None:
+            return increments, residual
+        out[...] = increments
+        return out, residual
+    total = np.cumsum(increments, axis=0)
+    total += residual
+    last = total[-1].copy()
+    counts = np.round(np.divide(total, quantum, out=total), out=total)
+    out = np.empty_like(counts) if out is None else out
+    out[0] = counts[0]
+    np.subtract(counts[1:], counts[:-1], out=out[1:])
+    out *= quantum
+    return out, last - counts[-1] * quantum
 
 
 # --- simulation ----------------------------------------------------------------------------------
 
 def _ideal_outputs(model: ReferenceModel, imu: ImuModel, plan: Plan, test, times: np.ndarray,
                    increments: bool, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free sensor outputs as rates: instantaneous at `times`, or the mean over [t - dt, t]."""
+    """Noise-free sensor outputs as rates: instantaneous at `times`, or the mean over [t - dt, t].
+
+    A static test's outputs are constant (its interval mean is the value at any point): they come back as
+    one row (1, 3) that broadcasts against the test's samples. It is evaluated on two identical points:
+    numpy multiplies a single row by a matrix on another BLAS path (gemv), whose last bit can differ from
+    the matrix product of many rows that evaluating every sample would use.
+    """
     tilt_rate, index_rate = plan.table_rates(test)
-    if increments and test.moves:
+    if not test.moves:
+        nodes = np.zeros(2)
+    elif increments:
         nodes = (times[:, None] - dt + GL_NODES[None, :] * dt).ravel()
-    else:  # a static test's outputs are constant: its interval mean is the value at any point
+    else:
         nodes = times
     tilt, index = plan.table_angles(test, nodes)
     f, w = model.motion(tilt, index, tilt_rate, index_rate)
     acc = imu.accelerometer.forward(f)
     gyr = imu.gyroscope.forward(w, f)
-    if increments and test.moves:
+    if not test.moves:
+        return acc[:1], gyr[:1]
+    if increments:
         acc = np.einsum("nkj,k->nj", acc.reshape(-1, 3, 3), GL_WEIGHTS)
         gyr = np.einsum("nkj,k->nj", gyr.reshape(-1, 3, 3), GL_WEIGHTS)
     return acc, gyr
+
+
+def _check_seed(seed: int) -> None:
+    if not 0 <= seed < 2 ** 128:  # what numpy's seed sequence takes
+        raise FixtureError(Location("--seed"), f"seed {seed} is out of range",
+                           "give a whole number from 0 to 2^128 - 1")
+
+
+class _Draws:
+    """Standard normals drawn at once, handed out in order."""
+
+    def __init__(self, normals: np.ndarray):
+        self.normals, self.used = normals, 0
+
+    def take(self, count: int) -> np.ndarray:
+        self.used += count
+        return self.normals[self.used - count:self.used]
+
+
+@dataclass
+class _TestSamples:
+    """What every recording of a test shares: its rows, time stamps, commanded angles, ideal outputs."""
+
+    test: TestSpec
+    rows: slice
+    relative: np.ndarray  # (n,) s, test-relative time stamps
+    ideal: tuple[np.ndarray, np.ndarray]  # accelerometer, gyro: (n, 3), or (1, 3) for a static test
+    angles: tuple[np.ndarray, np.ndarray] | None  # (tilt, index) (n,) rad when the truth has encoders
+
+
+class Simulator:
+    """Recordings of one plan by one truth's INS, one per seed.
+
+    The true references and the noise-free outputs of every test (the expensive part of a rate test
+    with increments) are computed once, here; `simulate(seed)` adds the noise. The recording of a seed
+    is the same as `simulate(plan, truth, seed, transition_s)` gives.
+    """
+
+    def __init__(self, plan: Plan, truth: Truth, transition_s: float = 10.0):
+        self.plan, self.truth, self.transition_s = plan, truth, transition_s
+        self.increments = truth.output == "increments"
+        models = true_reference_models(plan, truth)
+        dt = plan.dt
+        self.noises = (truth.accelerometer_noise, truth.gyroscope_noise)
+        self.processes = [_GaussMarkov(dt, noise.instability_sigma, noise.correlation_time)
+                          if noise.instability_sigma else None for noise in self.noises]
+        self.transitions = [_GaussMarkov(transition_s, noise.instability_sigma, noise.correlation_time)
+                            if noise.instability_sigma else None for noise in self.noises]
+        self.tests, start = [], 0
+        for test in plan.tests:
+            n = plan.n_samples(test)
+            relative = (np.arange(n) + (1 if self.increments else 0)) * dt
+            ideal = _ideal_outputs(models[test.mounting or DEFAULT_MOUNTING], truth.imu, plan, test, relative,
+                                   self.increments, dt)
+            angles = plan.table_angles(test, relative) if truth.encoders else None
+            self.tests.append(_TestSamples(test, slice(start, start + n), relative, ideal, angles))
+            start += n
+        self.n = start
+
+    def _normals_per_test(self, number: int, n: int) -> int:
+        """How many standard normals the test draws, in the order simulate uses them."""
+        transition = 3 * sum(p is not None for p in self.transitions) if number else 0
+        sensors = sum(3 * n * (2 if p is not None else 1) for p in self.processes)
+        return transition + sensors + (2 * n if self.truth.encoders else 0)
+
+    def simulate(self, seed: int, progress: bool | None = None) -> Recording:
+        """The recording of `seed` (see `simulate`)."""
+        from tqdm import tqdm
+
+        _check_seed(seed)
+        rng = np.random.default_rng(seed)
+        plan, truth, dt, increments, total = self.plan, self.truth, self.plan.dt, self.increments, self.n
+        # Stationary start: the bias instability has been running since the INS was switched on.
+        states = [rng.standard_normal(3) * noise.instability_sigma for noise in self.noises]
+        residuals = [np.zeros(3), np.zeros(3)]
+        time, test_id = np.empty(total), np.empty(total, dtype=np.int64)
+        outputs = (np.empty((total, 3)), np.empty((total, 3)))
+        raw_increments = (np.empty((total, 3)), np.empty((total, 3))) if increments else None
+        encoders = (np.empty(total), np.empty(total)) if truth.encoders else None
+        first_time = {}
+        start = 0.0
+        # tqdm: disable=None shows the bar only on a terminal.
+        hide = (None if total > PROGRESS_SAMPLES else True) if progress is None else not progress
+        with tqdm(total=total, unit="sample", disable=hide, desc=f"simulate {plan.name}", leave=False) as bar:
+            for number, samples in enumerate(self.tests):
+                n, rows = len(samples.relative), samples.rows
+                # One draw per test, split in the order of the draws it replaces (the same stream).
+                take = _Draws(rng.standard_normal(self._normals_per_test(number, n))).take
+
+                if number:  # the bias wanders on while the table moves to the next position
+                    for k, transition in enumerate(self.transitions):
+                        if transition is not None:
+                            _, states[k] = transition.run(take(3).reshape(1, 3), states[k])
+                for k, (noise, process) in enumerate(zip(self.noises, self.processes)):
+                    if process is not None:
+                        bias, states[k] = process.run(take(3 * n).reshape(n, 3), states[k])
+                        rate = np.add(bias, samples.ideal[k], out=bias)
+                    else:
+                        rate = samples.ideal[k] + 0.0  # as adding a zero bias: -0.0 becomes 0.0
+                    white = take(3 * n).reshape(n, 3)
+                    if increments:
+                        white *= noise.white * math.sqrt(dt)
+                        increment = np.add(np.multiply(rate, dt, out=rate), white, out=white)
+                        increment, residuals[k] = quantise(increment, noise.quantum, residuals[k],
+                                                           out=raw_increments[k][rows])
+                        np.divide(increment, dt, out=outputs[k][rows])
+                    else:
+                        white *= noise.white / math.sqrt(dt)
+                        np.add(rate, white, out=outputs[k][rows])
+                if encoders:
+                    for angle, column in zip(samples.angles, encoders):
+                        np.add(angle, take(n) * truth.angle_noise, out=column[rows])
+                np.add(start, samples.relative, out=time[rows])
+                test_id[rows] = samples.test.id
+                first_time[samples.test.id] = start + samples.relative[0]
+                start += n * dt + self.transition_s
+                bar.update(n)
+        return Recording(
+            time=time, test_id=test_id, acc=outputs[0], gyr=outputs[1],
+            tilt=encoders[0] if encoders else None, index=encoders[1] if encoders else None,
+            dv=raw_increments[0] if increments else None, dth=raw_increments[1] if increments else None,
+            dt=dt, from_increments=increments, source=f"simulate({plan.name}, {truth.name}, seed={seed})",
+            first_time=first_time)
 
 
 def simulate(plan: Plan, truth: Truth, seed: int, transition_s: float = 10.0, progress: bool | None = None) -> Recording:
     """A recording of every test of the plan, in order, by an INS with the truth's errors.
 
     Deterministic for a seed. `progress`: True/False forces the tqdm bar on/off; None shows it on a
-    terminal when the plan has more than PROGRESS_SAMPLES samples.
+    terminal when the plan has more than PROGRESS_SAMPLES samples. Several seeds of one plan and truth:
+    `Simulator(plan, truth).simulate(seed)` computes the noise-free outputs once.
     """
-    from tqdm import tqdm
-
-    if not 0 <= seed < 2 ** 128:  # what numpy's seed sequence takes
-        raise FixtureError(Location("--seed"), f"seed {seed} is out of range",
-                           "give a whole number from 0 to 2^128 - 1")
-    rng = np.random.default_rng(seed)
-    dt = plan.dt
-    increments = truth.output == "increments"
-    models = true_reference_models(plan, truth)
-    noises = (truth.accelerometer_noise, truth.gyroscope_noise)
-    # Stationary start: the bias instability has been running since the INS was switched on.
-    states = [rng.standard_normal(3) * n.instability_sigma for n in noises]
-    residuals = [np.zeros(3), np.zeros(3)]
-    total = sum(plan.n_samples(t) for t in plan.tests)
-    # tqdm: disable=None shows the bar only on a terminal.
-    hide = (None if total > PROGRESS_SAMPLES else True) if progress is None else not progress
-    times, ids, outputs, raw_increments, encoders = [], [], ([], []), ([], []), ([], [])
-    first_time = {}
-    start = 0.0
-    with tqdm(total=total, unit="sample", disable=hide, desc=f"simulate {plan.name}", leave=False) as bar:
-        for number, test in enumerate(plan.tests):
-            if number:  # the bias wanders on while the table moves to the next position
-                for k, noise in enumerate(noises):
-                    if noise.instability_sigma:
-                        _, states[k] = gauss_markov(rng, 1, transition_s, noise.instability_sigma,
-                                                    noise.correlation_time, states[k])
-            n = plan.n_samples(test)
-            relative = (np.arange(n) + (1 if increments else 0)) * dt
-            ideal = _ideal_outputs(models[test.mounting or DEFAULT_MOUNTING], truth.imu, plan, test, relative, increments, dt)
-            for k, noise in enumerate(noises):
-                bias, states[k] = gauss_markov(rng, n, dt, noise.instability_sigma, noise.correlation_time, states[k])
-                rate = ideal[k] + bias
-                if increments:
-                    increment = rate * dt + rng.standard_normal((n, 3)) * (noise.white * math.sqrt(dt))
-                    increment, residuals[k] = quantise(increment, noise.quantum, residuals[k])
-                    raw_increments[k].append(increment)
-                    outputs[k].append(increment / dt)
-                else:
-                    outputs[k].append(rate + rng.standard_normal((n, 3)) * (noise.white / math.sqrt(dt)))
-            if truth.encoders:
-                tilt, index = plan.table_angles(test, relative)
-                encoders[0].append(tilt + rng.standard_normal(n) * truth.angle_noise)
-                encoders[1].append(index + rng.standard_normal(n) * truth.angle_noise)
-            times.append(start + relative)
-            ids.append(np.full(n, test.id, dtype=np.int64))
-            first_time[test.id] = start + relative[0]
-            start += n * dt + transition_s
-            bar.update(n)
-    stack = np.concatenate
-    recording = Recording(
-        time=stack(times), test_id=stack(ids), acc=np.vstack(outputs[0]), gyr=np.vstack(outputs[1]),
-        tilt=stack(encoders[0]) if truth.encoders else None, index=stack(encoders[1]) if truth.encoders else None,
-        dv=np.vstack(raw_increments[0]) if increments else None,
-        dth=np.vstack(raw_increments[1]) if increments else None,
-        dt=dt, from_increments=increments, source=f"simulate({plan.name}, {truth.name}, seed={seed})",
-        first_time=first_time)
-    return recording
+    _check_seed(seed)
+    return Simulator(plan, truth, transition_s).simulate(seed, progress)
 
 
 def truth_record(plan: Plan, truth: Truth, seed: int, transition_s: float = 10.0) -> dict:
@@ -394,5 +507,5 @@ def run(plan: Plan, truth: Truth, seed: int, out_dir: str | Path, csv: bool = Fa
     return list(writers)
 
 
-__all__ = ["Truth", "SensorNoise", "MountingTruth", "load_truth", "simulate", "truth_record", "run",
+__all__ = ["Truth", "SensorNoise", "MountingTruth", "load_truth", "simulate", "Simulator", "truth_record", "run",
            "true_reference_models", "true_deviations", "gauss_markov", "quantise"]
