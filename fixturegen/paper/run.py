@@ -21,7 +21,7 @@ from .. import __version__, earth, resources
 from ..calibration.estimator import CalibrationModel
 from ..calibration.imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
 from ..calibration.segments import reference_models
-from ..calibration.simulate import load_truth, simulate, true_reference_models
+from ..calibration.simulate import Simulator, load_truth, simulate, true_reference_models
 from ..derivation.derive import derive_mounting
 from ..atomic import replace_folder
 from ..derivation.metrics import matrix_metrics, vee
@@ -148,8 +148,9 @@ def table1_variants(quick: bool, seeds: list[int], steps=None) -> tuple[list[dic
             else:
                 compensated, original = azimuth_references(plan, truth.azimuth), reference_models(plan, "zero")
             per_model = {name: [] for name in TABLE1_MODELS}
+            simulator = Simulator(plan, truth)  # the noise-free outputs once for all seeds
             for s in seeds:
-                recording = simulate(plan, truth, s, progress=False)
+                recording = simulator.simulate(s, progress=False)
                 for name, pair in calibrate_models(plan, recording, TABLE1_MODELS, compensated, original).items():
                     per_model[name].append(pair)
                 if steps:
