@@ -1,6 +1,7 @@
 """Benchmark: `simulate` of a plan against the simulate before it (not a test).
 
     .venv/bin/python benchmarks/bench_simulate.py [--plan standard_flat] [--truth paper_flat_azimuth] [--repeat 9]
+    .venv/bin/python benchmarks/bench_simulate.py --table1 [--repeat 3]
 
 The baseline is fixturegen/calibration/simulate.py of commit BEFORE (per test: the references and error
 model on every sample, static tests too, a random draw per noise term, Gauss-Markov powers recomputed,
@@ -15,6 +16,10 @@ BLAS thread as the CLI sets. Timed:
   - the floor of any simulator that keeps the random stream: drawing its standard normals, nothing else.
 
 Also checked: both give the same recording, bit for bit, for every seed timed.
+
+`--table1`: the simulations of the paper's Table 1 as `paper` runs them (both readings' truths, both plans,
+its 8 seeds each: 32 recordings), the simulate of BEFORE per recording against a Simulator per (truth,
+plan), alternately, CPU medians over `--repeat`.
 """
 
 from __future__ import annotations
@@ -60,12 +65,43 @@ def same_bits(a, b) -> bool:
         and a.first_time == b.first_time
 
 
+def table1(old, repeat: int) -> None:
+    from fixturegen.paper.run import READINGS, TABLE1_PLANS, TABLE1_SEEDS
+
+    seeds = [1] + [1 + 30 + k for k in range(TABLE1_SEEDS[False] - 1)]  # paper's default --seed 1
+    cases = [(load_plan(path), load_truth(spec["truth"])) for spec in READINGS.values() for path in TABLE1_PLANS.values()]
+
+    def before():
+        for plan, truth in cases:
+            for seed in seeds:
+                old(plan, truth, seed, progress=False)
+
+    def now():
+        for plan, truth in cases:
+            simulator = Simulator(plan, truth)
+            for seed in seeds:
+                simulator.simulate(seed)
+
+    now()  # generated modules compiled and cached
+    times = {"before": [], "now": []}
+    for _ in range(repeat):
+        times["before"].append(cpu_median(before, 1)[0])
+        times["now"].append(cpu_median(now, 1)[0])
+    b, n = (sorted(v)[len(v) // 2] for v in (times["before"], times["now"]))
+    print(f"Table 1's {len(cases) * len(seeds)} simulations, CPU time, medians of {repeat} (alternating):")
+    print(f"  simulate of {BEFORE}, per recording     {b:7.3f} s")
+    print(f"  a Simulator per truth and plan           {n:7.3f} s  {b / n:4.2f}x faster, {b - n:.2f} s less")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plan", default="standard_flat", help="a plan of fixtures/plans")
     parser.add_argument("--truth", default="paper_flat_azimuth", help="a truth file of fixtures/truth")
     parser.add_argument("--repeat", type=int, default=9)
+    parser.add_argument("--table1", action="store_true", help="time the paper's Table 1 simulations instead")
     args = parser.parse_args()
+    if args.table1:
+        return table1(simulate_before(), args.repeat)
     plan = load_plan(ROOT / "fixtures" / "plans" / f"{args.plan}.yaml")
     truth = load_truth(ROOT / "fixtures" / "truth" / f"{args.truth}.yaml")
     old = simulate_before()
