@@ -155,6 +155,37 @@ def test_gauss_markov_innovations_are_white_with_the_exact_variance():
     np.testing.assert_allclose(lag1, phi, atol=0.002)
 
 
+def test_the_bias_wanders_on_over_the_transitions(tmp_path):
+    # 300 static tests of 1 s, 10 s apart: from a test's last sample to the next one's first, the bias is
+    # one Gauss-Markov step of 10 s + dt (the transition, then the first sample's own step).
+    tests = "\n".join(f"  - {{id: {k + 1}, type: static, tilt: {k % 4 * 90} deg, index: 0 deg, duration: 1 s}}"
+                      for k in range(300))
+    plan = load_plan(write(tmp_path / "many.yaml", f"""
+        kind: plan
+        name: many_static
+        station: {STATIONS / 'flat.yaml'}
+        sample_rate: 200 Hz
+        tests:
+        """ + tests.replace("\n", "\n        ") + "\n"))
+    truth = load_truth(write(tmp_path / "bias_only.yaml", """
+        kind: truth
+        name: bias_only
+        imu:
+          output: rates
+          accelerometer: {bias_instability: {sigma: 1 mg, correlation_time: 20 s}}
+        """))
+    rec = simulate(plan, truth, seed=21)
+    f_ref, _ = true_reference_models(plan, truth)["default"].static(rec.tilt, rec.index)
+    bias = rec.acc - f_ref  # no other accelerometer error: the output is f + b
+    sigma, tau, dt = 1e-3 * 9.80665, 20.0, plan.dt
+    last = np.array([rec.rows_of(k)[-1] for k in range(1, 300)])
+    phi = math.exp(-(10.0 + dt) / tau)
+    gap = bias[last + 1] - phi * bias[last]
+    # 897 innovations: their mean square has a relative standard error of 4.7 %. A transition left out
+    # or taken twice would make it 0.25 or 1.45 times the variance of a 10 s step.
+    np.testing.assert_allclose((gap**2).mean(), sigma**2 * (1 - phi**2), rtol=0.15)
+
+
 def _full_noise_truth(tmp_path):
     return load_truth(write(tmp_path / "full_noise.yaml", """
         kind: truth
