@@ -25,9 +25,7 @@ plan), alternately, CPU medians over `--repeat`.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -39,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fixturegen.calibration.simulate import Simulator, load_truth, simulate  # noqa: E402
 from fixturegen.model.plan import load_plan  # noqa: E402
-from timing import cpu_median  # noqa: E402
+from timing import cpu_median, module_at  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "7c21eee"  # the last commit with the per-sample simulator
@@ -48,15 +46,7 @@ FIELDS = ("time", "test_id", "acc", "gyr", "tilt", "index", "dv", "dth")
 
 def simulate_before():
     """`simulate` of commit BEFORE, loaded from git as a module of its own inside fixturegen.calibration."""
-    path = "fixturegen/calibration/simulate.py"
-    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{BEFORE}:{path}"],
-                            capture_output=True, text=True, check=True).stdout
-    spec = importlib.util.spec_from_loader("fixturegen.calibration.simulate_before", loader=None)
-    module = importlib.util.module_from_spec(spec)
-    module.__package__ = "fixturegen.calibration"  # its relative imports
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    exec(compile(source, f"{BEFORE}:{path}", "exec"), module.__dict__)
-    return module.simulate
+    return module_at(BEFORE, "fixturegen/calibration/simulate.py").simulate
 
 
 def same_bits(a, b) -> bool:

@@ -1,10 +1,15 @@
 """Timing shared by the benchmark scripts: medians over repeated runs, wall and CPU time (the machines
 are shared and noisy, so the scripts quote medians and CPU time, docs/speed.md)."""
 
+import importlib.util
 import os
 import statistics
 import subprocess
+import sys
 import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def timed(function, repeat: int) -> tuple[float, float]:
@@ -37,3 +42,18 @@ def child_cpu_seconds(command: list[str], core: int | None = None, env: dict | N
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"{command} failed")
     return usage.ru_utime + usage.ru_stime
+
+
+def module_at(commit: str, path: str):
+    """The module `path` (e.g. fixturegen/calibration/simulate.py) as it was at git `commit`, loaded beside
+    today's under the name `<module>_before` in the same package (its relative imports resolve to today's
+    package): a benchmark's baseline, run in the same process."""
+    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{path}"],
+                            capture_output=True, text=True, check=True).stdout
+    dotted = path.removesuffix(".py").replace("/", ".")
+    spec = importlib.util.spec_from_loader(f"{dotted}_before", loader=None)
+    module = importlib.util.module_from_spec(spec)
+    module.__package__ = dotted.rpartition(".")[0]
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    exec(compile(source, f"{commit}:{path}", "exec"), module.__dict__)
+    return module
