@@ -11,7 +11,8 @@ import fixturegen
 PACKAGE = Path(fixturegen.__file__).parent
 #: The stages, bottom up; a module may import its own stage and the ones below it.
 STAGES = ["ground", "model", "derivation", "codegen", "calibration", "navigation", "paper", "api", "cli"]
-GROUND = {"errors", "atomic", "hashing", "units", "earth", "attitude", "quadrature", "resources", "workspace", "__init__"}
+GROUND = {"errors", "atomic", "hashing", "units", "earth", "attitude", "quadrature", "resources", "workspace", "figures",
+          "__init__"}
 
 
 def stage_of(module: str) -> str:

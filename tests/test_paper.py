@@ -1,6 +1,7 @@
 """`fixturegen paper --quick` builds, its numbers hold against independent checks, and writes are atomic."""
 
 import copy
+import io
 import json
 import math
 
@@ -222,3 +223,63 @@ def test_rewrite_replaces_an_existing_report(results, tmp_path):
     paper.write(results, out)
     assert not (out / "stale.txt").exists() and (out / "report.md").exists()
     assert [p.name for p in tmp_path.iterdir()] == ["report"]
+
+
+#: Each figure's size in pixels: its inches (run.py, metrics_report.py) at 120 dpi, as report.md shows them.
+FIGURE_PIXELS = {"fig6.png": (13 * 120, 4 * 120), "fig8.png": (9 * 120, round(6.5 * 120)),
+                 "fig9.png": (14 * 120, round(2 * 4.3 * 120)), "fig9_static.png": (14 * 120, round(4.3 * 120)),
+                 "fig9_velocity.png": (11 * 120, 4 * 120)}
+
+
+def paper_figures(results):
+    """name -> a call that builds that figure of `results` as `paper.write` does (its style included)."""
+    from fixturegen.derivation.metrics_report import sweeps_figure
+
+    return {"fig6": lambda: sweeps_figure(results.fig6["sweeps"], "Fig. 6: correction matrix $C_B^X$ of special45"),
+            "fig8": lambda: paper.fig8_figure(results.fig8),
+            "fig9": lambda: paper.fig9_figure(results, ["vibration", "vibration, self-aligned"], "Fig. 9: position"),
+            "fig9_static": lambda: paper.fig9_figure(results, ["static"], "Position error at rest, no vibration "
+                                                                          "(special45, initial attitude = true case)"),
+            "fig9_velocity": lambda: paper.velocity_figure(results)}
+
+
+def test_figures_fit_their_margins_nothing_cut_off_or_overlapping(results):
+    """Measured by matplotlib's tight boxes (tick labels, legends and annotations included): every axes and the
+    figure title inside the figure and clear of each other; so the fixed margins need no second layout."""
+    import matplotlib
+
+    from fixturegen.figures import layout_problems
+
+    for name, build in paper_figures(results).items():
+        with matplotlib.rc_context(paper.STYLE if name != "fig6" else {}):
+            figure = build()
+            figure.savefig(io.BytesIO(), format="png")
+            renderer = figure.canvas.get_renderer()
+            edge = figure.bbox
+            boxes = [axes.get_tightbbox(renderer) for axes in figure.axes]
+            boxes += [text.get_window_extent(renderer) for text in figure.texts]
+        assert len(boxes) == len(figure.axes) + 1, name  # the figure title
+        for box in boxes:
+            assert edge.x0 <= box.x0 and box.x1 <= edge.x1 and edge.y0 <= box.y0 and box.y1 <= edge.y1, name
+        for k, box in enumerate(boxes):
+            for other in boxes[k + 1:]:
+                assert min(box.x1, other.x1) <= max(box.x0, other.x0) or min(box.y1, other.y1) <= max(box.y0, other.y0), \
+                    name
+        assert layout_problems(figure) == [], name
+
+
+@pytest.mark.slow
+def test_written_figures_keep_their_size_and_reach_no_edge(written):
+    from PIL import Image
+
+    from .test_figures import white_border
+
+    for name, size in FIGURE_PIXELS.items():
+        png = (written / name).read_bytes()
+        assert Image.open(written / name).size == size, name
+        assert white_border(png), name
+
+
+def test_log_axis_labels_are_powers_of_ten_in_superscript():
+    assert [paper._decade_label(v) for v in (1e-5, 1e-1, 1.0, 10.0, 1e3)] == ["10⁻⁵", "10⁻¹", "10⁰", "10¹", "10³"]
+    assert [paper._decade_label(v) for v in (2.5, 0.03)] == ["2.5", "0.03"]  # not a decade: as written

@@ -13,6 +13,7 @@ from ..atomic import atomic_write
 from .chain import ChainFunction, chain_value
 from .derive import OMEGA
 from ..errors import FixtureError, Location
+from ..figures import Margins, new_figure, save_png
 from ..model.expr import parse_angle
 from .metrics import (correction_variables, deviation_axes, first_order, inf_norm, matrix_metrics, rotation_angle,
                       sensitivities, trace)
@@ -63,13 +64,13 @@ def _text(value) -> str:
     return f"{value:+.6f}" if isinstance(value, float) else value
 
 
-def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
-    import matplotlib
+#: Fig. 6's margins (inches): a title on top, tick labels of up to 7 characters ("2.99995") and the axis
+#: label left of each panel.
+SWEEP_MARGINS = Margins(left=1.0, right=0.15, bottom=0.5, top=0.4, between_columns=0.95)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+def sweeps_figure(sweeps: list[dict], title: str):
+    fig, (axes,) = new_figure(13, 4, SWEEP_MARGINS, columns=3)
     panels = [("trace", "trace of $C_B^X$ (ideal: 3)"), ("inf_norm", r"$\infty$-norm of $C_B^X$ (ideal: 1)"),
               ("angle_arcsec", "rotation angle of $C_B^X$ (arcsec)")]
     for ax, (key, label) in zip(axes, panels):
@@ -81,10 +82,13 @@ def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.legend()
     fig.suptitle(title)
-    try:  # an interrupted run leaves no half-written PNG
-        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    finally:
-        plt.close(fig)
+    return fig
+
+
+def plot_sweeps(sweeps: list[dict], path: Path, title: str) -> None:
+    figure = sweeps_figure(sweeps, title)
+    # an interrupted run leaves no half-written PNG
+    atomic_write(path, lambda tmp: save_png(figure, tmp))
 
 
 def turntable_metrics(document, derivation, args) -> int:

@@ -24,6 +24,7 @@ from ..calibration.segments import reference_models
 from ..calibration.simulate import Simulator, load_truth, simulate, true_reference_models
 from ..derivation.derive import derive_mounting
 from ..atomic import replace_folder
+from ..figures import Margins, new_figure, save_png
 from ..derivation.metrics import matrix_metrics, vee
 from ..derivation.metrics_report import plot_sweeps, sweep
 from ..model.plan import load_plan
@@ -341,21 +342,31 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
 
 COLOURS = {"compensated": "tab:blue", "uncompensated": "tab:red", "true coefficients": "0.35",
            "compensated, K2 not estimated": "tab:orange"}
+#: matplotlib's defaults but for titles one step smaller; set while a figure is built and drawn
+#: (tick labels are made at the draw), not for the whole process. axes.titley fixed at the top of the axes,
+#: where matplotlib would put it anyway (no ticks above), spares it measuring the axes for it at each draw.
+STYLE = {"font.size": 10, "axes.titlesize": 11, "figure.titlesize": 12, "axes.titley": 1.0}
+#: Margins (inches) chosen for each figure's labels: tick labels of up to 6 characters and an axis label
+#: on the left of each panel, the x label below, a title above and the figure's title on top.
+FIG8_MARGINS = Margins(left=0.75, right=0.2, bottom=0.55, top=0.6, between_rows=0.6)
+FIG9_MARGINS = Margins(left=0.85, right=0.15, bottom=0.55, top=0.6, between_columns=0.85, between_rows=0.75)
+VELOCITY_MARGINS = Margins(left=0.75, right=0.15, bottom=0.55, top=0.65, between_columns=0.75)
 
 
-def _plt():
+def _draw(build, path: Path, *args) -> None:
+    """Build the figure in the paper's style and write it as PNG."""
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    plt.rcParams.update({"font.size": 10, "axes.titlesize": 11, "figure.titlesize": 12})
-    return plt
+    with matplotlib.rc_context(STYLE):
+        save_png(build(*args), path)
 
 
 def plot_fig8(values, path: Path) -> None:
-    plt = _plt()
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.5), constrained_layout=True)
+    _draw(fig8_figure, path, values)
+
+
+def fig8_figure(values):
+    fig, ((top,), (bottom,)) = new_figure(9, 6.5, FIG8_MARGINS, rows=2)
     ids = np.array(values.test_ids)
     comp, nom = values.compensated[:, 0] / MILLI_G, values.nominal[:, 0] / MILLI_G
     for k, block in enumerate((ids <= 6, (ids >= 7) & (ids <= 12))):  # one line per tilt sweep
@@ -364,15 +375,16 @@ def plot_fig8(values, path: Path) -> None:
         top.plot(ids[block], nom[block], "s--", color=COLOURS["uncompensated"],
                  label="uncompensated (nominal fixture)" if k == 0 else None)
     for k in (6, 12):
-        top.annotate(f"test {k}: tilt 90 deg\ncompensated = 0 ({abs(comp[ids == k][0]):.0e} mg)",
-                     (k, comp[ids == k][0]), xytext=(-10, 40), textcoords="offset points", ha="center", fontsize=8,
-                     arrowprops={"arrowstyle": "->", "color": "0.4"})
+        # one line, in the free band between the curve and the zero line (nothing to cross, nothing cut off)
+        top.annotate(f"test {k} (tilt 90 deg): compensated = 0 ({abs(comp[ids == k][0]):.0e} mg)",
+                     (k, comp[ids == k][0]), xytext=(-30, 8), textcoords="offset points", ha="right", va="bottom",
+                     fontsize=8, arrowprops={"arrowstyle": "->", "color": "0.4"})
     top.set_xticks(np.arange(1, 13))
     top.set_xlim(0.5, 12.5)
-    top.set_ylim(-0.5, 5.5)
+    top.set_ylim(-0.5, 6.2)  # room for the legend above the curves
     top.set_ylabel("accelerometer X reference (mg)")
     top.set_title("Tests 1-12: tilt 0..90 deg in 18 deg steps at index 0 (1-6) and 180 deg (7-12)")
-    top.legend(loc="upper center")
+    top.legend(loc="upper center", ncol=2)
     top.grid(True, alpha=0.3)
     bottom.bar(ids, comp - nom, color=COLOURS["compensated"], alpha=0.8)
     bottom.set_xlabel("test number (paper_special45 plan, static tests)")
@@ -381,8 +393,19 @@ def plot_fig8(values, path: Path) -> None:
     bottom.set_xticks(ids)
     bottom.grid(True, alpha=0.3, axis="y")
     fig.suptitle("Fig. 8: analytical accelerometer X values with and without fixture compensation (special45)")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _decade_label(value: float, _position=None) -> str:
+    """A log axis' label 10^k as plain text with superscript digits (matplotlib's labels are mathtext, which
+    parses each label at every draw: ~8 % of the figures' CPU); other values as %g."""
+    exponent = round(math.log10(value)) if value > 0 else None
+    if exponent is None or not math.isclose(value, 10.0 ** exponent, rel_tol=1e-9):
+        return f"{value:g}"
+    return "10" + str(exponent).translate(_SUPERSCRIPT)
 
 
 def _style(label: str, dashed: bool) -> dict:
@@ -406,10 +429,12 @@ ROW_TITLES = {"vibration": "initial attitude = true case attitude",
 def plot_fig9(results: PaperResults, path: Path, record_names: list[str], title: str) -> None:
     """One row per run (north, east, horizontal position error); the tilt prediction where the
     initial attitude is the true case attitude."""
-    plt = _plt()
+    _draw(fig9_figure, path, results, record_names, title)
+
+
+def fig9_figure(results: PaperResults, record_names: list[str], title: str):
     fig9 = results.fig9
-    fig, rows = plt.subplots(len(record_names), 3, figsize=(14, 4.3 * len(record_names)), constrained_layout=True,
-                             squeeze=False)
+    fig, rows = new_figure(14, 4.3 * len(record_names), FIG9_MARGINS, rows=len(record_names), columns=3)
     for axes, record_name in zip(rows, record_names):
         run = fig9["runs"][record_name]
         step = max(1, run.record.n // 3000)
@@ -432,18 +457,22 @@ def plot_fig9(results: PaperResults, path: Path, record_names: list[str], title:
         ax.set_xlabel("time (s)")
         ax.set_ylabel("horizontal position error (m, log)")
         ax.set_title(f"Horizontal: {ROW_TITLES[record_name]}", fontsize=9)
-        ax.grid(True, which="both", alpha=0.3)
+        ax.minorticks_off()  # decades only: 8 minor ticks a decade over 8 decades were ~6 % of the figures' CPU
+        ax.yaxis.set_major_formatter(_decade_label)
+        ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
     fig.suptitle(title)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 def plot_velocity(results: PaperResults, path: Path) -> None:
-    plt = _plt()
+    _draw(velocity_figure, path, results)
+
+
+def velocity_figure(results: PaperResults):
     run = results.fig9["runs"]["vibration"]
     step = max(1, run.record.n // 3000)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, (axes,) = new_figure(11, 4, VELOCITY_MARGINS, columns=2)
     for ax, component, name in ((axes[0], 0, "north"), (axes[1], 1, "east")):
         for label, errors in run.errors.items():
             e = errors.decimated(step)
@@ -455,8 +484,7 @@ def plot_velocity(results: PaperResults, path: Path) -> None:
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle("Velocity error during random vibration (special45, initial attitude = true case attitude)")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 # --- results.json --------------------------------------------------------------------------------
