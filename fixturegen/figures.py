@@ -1,12 +1,12 @@
 """Matplotlib figures laid out by fixed margins, for the PNGs of `fixturegen paper` and `metrics --plot`.
 
 Why fixed margins: matplotlib's constrained layout measures every tick label, title and legend of
-every axes before each draw; for the paper's five figures that was half their CPU. Each figure states
+every axes before each draw; for the paper's five figures that was about half their CPU. Each figure states
 its margins in inches (a figure of one row and one of two rows keep the same spacing), chosen for its
 own labels. `save_png` checks the drawn figure (`layout_problems`: something past the figure's edge, two
 axes' labels running into each other, the figure title on an axes) and only then falls back to the
 constrained layout, so labels longer than the margins were chosen for (a user's sweep in arcseconds,
-another seed) are never cut off; the check costs a fifth of a draw.
+another seed) are never cut off; the check reads extents the draw computed (~5 ms a figure).
 
 matplotlib is imported inside the functions: importing it costs ~0.3 s of CPU, which only the
 commands that draw should pay.
