@@ -4,8 +4,8 @@ figure code of commit BEFORE (matplotlib's constrained layout, pyplot), on the s
     .venv/bin/python benchmarks/bench_paper_figures.py [--repeat 5] [--quick]
 
 One `paper.compute` (the full run's sizes, or `--quick`'s) gives the PaperResults. The baseline is the
-figure section of BEFORE's fixturegen/paper/run.py and the plot_sweeps of its derivation/metrics_report.py,
-read with `git show` and run on the same results. Two measurements, CPU time (time.process_time), medians
+plot functions of BEFORE's fixturegen/paper/run.py and derivation/metrics_report.py (loaded from git by
+timing.module_at), run on the same results. Two measurements, CPU time (time.process_time), medians
 of `--repeat`, the two variants interleaved:
 - in this process, each variant writing fig6, fig8, fig9, fig9_static and fig9_velocity into a folder of
   its own, `--repeat` times after one untimed set each (the first draw in a process loads fonts);
@@ -31,6 +31,8 @@ for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # as the CLI sets the
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.timing import module_at  # noqa: E402
+
 BEFORE = "7c21eee"  # the last commit whose figures used the constrained layout
 VARIANTS = ("fixed margins", f"{BEFORE} (constrained layout)")
 TITLES = {"fig6": "Fig. 6: correction matrix $C_B^X$ of special45 along each deviation",
@@ -38,26 +40,11 @@ TITLES = {"fig6": "Fig. 6: correction matrix $C_B^X$ of special45 along each dev
           "fig9_static": "Position error at rest, no vibration (special45, initial attitude = true case attitude)"}
 
 
-def _git_show(path: str) -> str:
-    return subprocess.run(["git", "-C", str(ROOT), "show", f"{BEFORE}:{path}"], capture_output=True, text=True,
-                          check=True).stdout
-
-
 def before_functions() -> dict:
-    """BEFORE's plot functions, executed from its source in a namespace of their own; each call inside an
-    rc_context, since BEFORE's figures set matplotlib's rcParams for the whole process."""
-    import numpy as np
-
-    from fixturegen.atomic import atomic_write
-    from fixturegen.paper import run
-
-    run_source = _git_show("fixturegen/paper/run.py")
-    figures = run_source[run_source.index("# --- figures"):run_source.index("# --- results.json")]
-    metrics_source = _git_show("fixturegen/derivation/metrics_report.py")
-    sweeps = metrics_source[metrics_source.index("def plot_sweeps"):metrics_source.index("def turntable_metrics")]
-    namespace = {"np": np, "Path": Path, "MILLI_G": run.MILLI_G, "PaperResults": run.PaperResults,
-                 "atomic_write": atomic_write}
-    exec(compile(figures + "\n" + sweeps, f"{BEFORE}:figures", "exec"), namespace)
+    """BEFORE's plot functions (timing.module_at); each call inside an rc_context, since BEFORE's figures set
+    matplotlib's rcParams for the whole process."""
+    run = module_at(BEFORE, "fixturegen/paper/run.py")
+    metrics_report = module_at(BEFORE, "fixturegen/derivation/metrics_report.py")
 
     def restoring(function):
         def call(*args):
@@ -67,7 +54,9 @@ def before_functions() -> dict:
                 function(*args)
         return call
 
-    return {name: restoring(namespace[name]) for name in ("plot_sweeps", "plot_fig8", "plot_fig9", "plot_velocity")}
+    return {name: restoring(function) for name, function in
+            (("plot_sweeps", metrics_report.plot_sweeps), ("plot_fig8", run.plot_fig8), ("plot_fig9", run.plot_fig9),
+             ("plot_velocity", run.plot_velocity))}
 
 
 def current_functions() -> dict:
