@@ -123,3 +123,83 @@ def test_imu_errors_are_undone_by_the_true_coefficients(record):
                                          None, {}, {}, True, 0.0, None), seed=1)
     residual = noisy[1] - dv_raw
     assert np.std(residual) == pytest.approx(1e-3 * math.sqrt(record.dt), rel=0.02)
+
+
+def _series_exp(matrix: np.ndarray, shift: int = 0, terms: int = 12) -> np.ndarray:
+    """sum_k M^k / (k + shift)!: exp(M) for shift 0, (exp(M) - I) M^-1 for shift 1 (a power series, without
+    the closed forms vibration.py uses)."""
+    total, power = np.zeros((3, 3)), np.eye(3)
+    for k in range(terms):
+        total = total + power / math.factorial(k + shift)
+        power = power @ matrix
+    return total
+
+
+def test_increments_are_the_plain_formulas_at_random_intervals(record):
+    """The compiled Simpson remainders against the module doc's formulas evaluated independently: the
+    multisines summed tone by tone from the seed's phases, exp(-[theta x]) and J_r as power series,
+    at 150 random intervals; to rounding (1e-12 of each series' largest value)."""
+    rng = np.random.default_rng(7)  # the record's seed: linear phases, then angular phases
+    n, dt = record.n, record.dt
+    fine, duration = 2 * n, n * dt
+
+    def tones(psd, band):
+        bins = np.arange(fine // 2 + 1)
+        bins = bins[(bins / duration >= band[0]) & (bins / duration <= band[1]) & (bins > 0) & (2 * bins < fine)]
+        return bins, math.sqrt(2.0 * psd / duration), rng.uniform(0.0, 2.0 * math.pi, (3, bins.size))
+
+    acc_tones = tones(SPECTRUM.accel_psd_g2_hz * G0**2, SPECTRUM.accel_band_hz)
+    rate_tones = tones(SPECTRUM.angular_psd_rad2_s2_hz, SPECTRUM.angular_band_hz)
+
+    def at_node(j, bins, amplitude, phases):
+        """(signal, its integral) per axis at fine node j: sum A cos(w t + p), sum A / w sin(w t + p);
+        w t from the integer (m j) mod 2n, so that its rounding does not grow with t."""
+        angle = 2.0 * math.pi * ((bins * j) % fine) / fine + phases
+        omega = 2.0 * math.pi * bins / duration
+        return amplitude * np.cos(angle).sum(axis=1), (amplitude / omega * np.sin(angle)).sum(axis=1)
+
+    w_ie_n = earth.earth_rate_ned(LAT)
+    g_n = np.array([0.0, 0.0, GRAVITY])
+    w_ie_rest = C_REST @ w_ie_n
+
+    def remainders(j):
+        """Coriolis, f_B - f_R, w_B - theta' (in B) and f_B * f_B at node j, and (v, theta) there."""
+        a_n, v_n = at_node(j, *acc_tones)
+        theta_dot, theta = at_node(j, *rate_tones)
+        coriolis = C_REST @ (2.0 * np.cross(w_ie_n, v_n))
+        f_rest = C_REST @ (a_n - g_n) + coriolis
+        k = np.array([[0.0, -theta[2], theta[1]], [theta[2], 0.0, -theta[0]], [-theta[1], theta[0], 0.0]])
+        rotation = _series_exp(-k)
+        f_body = rotation @ f_rest
+        w_extra = _series_exp(-k, 1) @ theta_dot - theta_dot + (rotation - np.eye(3)) @ w_ie_rest
+        return np.concatenate([coriolis, f_body - f_rest, w_extra, f_body * f_body]), v_n, theta
+
+    dv_error, dtheta_error, square_error = [], [], []
+    for k in rng.integers(0, n, 150):
+        (start, v0, t0), (middle, _, _), (end, v1, t1) = (remainders(j) for j in (2 * k, 2 * k + 1, 2 * k + 2))
+        simpson = (start + 4.0 * middle + end) * dt / 6.0
+        dv = C_REST @ (v1 - v0) - C_REST @ g_n * dt + simpson[0:3] + simpson[3:6]
+        dtheta = t1 - t0 + w_ie_rest * dt + simpson[6:9]
+        dv_error.append(np.abs(dv - record.dv[k]))
+        dtheta_error.append(np.abs(dtheta - record.dtheta[k]))
+        square_error.append(np.abs(simpson[9:12] - record.f_squared[k]))
+    assert np.max(dv_error) < 1e-12 * np.max(np.abs(record.dv))
+    assert np.max(dtheta_error) < 1e-12 * np.max(np.abs(record.dtheta))
+    assert np.max(square_error) < 1e-12 * np.max(np.abs(record.f_squared))
+    # The non-linear remainders matter at this tolerance: without them the increments are off by far more.
+    assert np.max(np.abs(record.dtheta - (np.diff(record.theta, axis=0) + w_ie_rest * dt))) > 1e3 * np.max(dtheta_error)
+
+
+def test_compiled_calibration_of_increments_is_imu_model_apply(record):
+    """corrected_increments (compiled, row by row) equals ImuModel.apply of the interval-mean rates to rounding,
+    with and without K2 and G."""
+    rng = np.random.default_rng(11)
+    dtheta_raw = record.dtheta + 1e-7 * rng.standard_normal(record.dtheta.shape)
+    dv_raw = record.dv + 1e-4 * rng.standard_normal(record.dv.shape)
+    acc_k, gyro_k = 1e-4 * rng.standard_normal((3, 3)), 1e-4 * rng.standard_normal((3, 3))
+    for k2, g in ((None, None), (np.array([30.0, -20.0, 50.0]) * 1e-6, 1e-5 * rng.standard_normal((3, 3)))):
+        model = ImuModel(AccelerometerModel([2e-3, -1e-3, 4e-3], acc_k, k2), GyroModel([1e-5, -2e-5, 3e-5], gyro_k, g))
+        f, w = model.apply(dv_raw / record.dt, dtheta_raw / record.dt)
+        dtheta, dv = corrected_increments(model, dtheta_raw, dv_raw, record.dt)
+        np.testing.assert_allclose(dv, f * record.dt, rtol=1e-13, atol=1e-15 * np.max(np.abs(dv)))
+        np.testing.assert_allclose(dtheta, w * record.dt, rtol=1e-13, atol=1e-15 * np.max(np.abs(dtheta)))

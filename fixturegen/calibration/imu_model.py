@@ -28,6 +28,8 @@ G0 = 9.80665  # standard gravity, m/s^2: the 'g' of micro-g, micro-g/g^2 and deg
 MICRO_G = 9.80665e-6  # m/s^2
 DEG_PER_HOUR = DEG / 3600.0  # rad/s
 PPM = 1e-6
+#: Fixed-point steps of the inverse of a K2 term (AccelerometerModel.apply): each gains ~4 digits.
+K2_ITERATIONS = 4
 
 
 def _vector(value, name: str) -> np.ndarray:
@@ -63,7 +65,7 @@ class AccelerometerModel:
             out = out + self.K2 * f * f
         return out
 
-    def apply(self, f_meas: np.ndarray, iterations: int = 4) -> np.ndarray:
+    def apply(self, f_meas: np.ndarray, iterations: int = K2_ITERATIONS) -> np.ndarray:
         """Calibrated specific force from raw outputs (..., 3): the inverse of `forward`."""
         f_meas = np.asarray(f_meas, dtype=float)
         inverse = np.linalg.inv(np.eye(3) + self.K)
@@ -129,4 +131,4 @@ class ImuModel:
                    GyroModel(gyr.get("bias", np.zeros(3)), gyr.get("K", np.zeros((3, 3))), gyr.get("G")))
 
 
-__all__ = ["AccelerometerModel", "GyroModel", "ImuModel", "G0", "MICRO_G", "DEG_PER_HOUR", "PPM", "ARCSEC"]
+__all__ = ["AccelerometerModel", "GyroModel", "ImuModel", "K2_ITERATIONS", "G0", "MICRO_G", "DEG_PER_HOUR", "PPM", "ARCSEC"]

@@ -37,7 +37,7 @@ import numpy as np
 
 from .. import earth
 from ..attitude import cross_rows, skew
-from ..calibration.imu_model import ImuModel
+from ..calibration.imu_model import K2_ITERATIONS, ImuModel
 from .strapdown import InitialState
 from ..calibration.simulate import G0, Truth, gauss_markov, quantise
 
@@ -217,37 +217,44 @@ def vibration_motion(spectrum: VibrationSpectrum, duration_s: float, sample_rate
     omega = 2.0 * math.pi * np.arange(fine // 2 + 1) / duration
     inv = np.zeros_like(omega)
     inv[1:] = 1.0 / omega[1:]
+    integral = -1j * inv  # 1 / (i w): one integration in time
 
-    def series(coefficients: np.ndarray, power: int) -> np.ndarray:
-        """Fine-grid values (fine + 1, 3) of the multisine divided by (i w)^power (its integral `power` times)."""
-        values = np.fft.irfft(coefficients * (-1j * inv) ** power, n=fine, axis=1).T
-        return np.vstack([values, values[:1]])  # periodic: the last epoch equals the first
+    def series(coefficients: np.ndarray, factor=None, length: int = fine) -> np.ndarray:
+        """One period (3, length) of the multisine, times ``factor`` per bin (an integral in time), on the
+        fine grid or (length n) on the epochs. A zero spectrum is zero without a transform."""
+        if not coefficients.any():
+            return np.zeros((3, length))
+        if length != fine:  # every tone lies below the epochs' Nyquist bin: node 2k of the fine grid
+            coefficients = coefficients[:, :length // 2 + 1] * (length / fine)
+        if factor is not None:
+            coefficients = coefficients * factor[:coefficients.shape[1]]
+        return np.fft.irfft(coefficients, n=length, axis=1)
 
-    a_n, v_n, r_n = series(acc_coeff, 0), series(acc_coeff, 1), series(acc_coeff, 2)
-    theta_dot, theta = series(rate_coeff, 0), series(rate_coeff, 1)
+    def at_epochs(values: np.ndarray) -> np.ndarray:
+        """(n + 1, 3) epoch values of one period (3, 2n or n); periodic: the last epoch equals the first."""
+        step = values.shape[1] // n
+        return np.vstack([values[:, ::step].T, values[:, :1].T])
+
+    a_n, v_n = series(acc_coeff), series(acc_coeff, integral)
+    r_epochs = at_epochs(series(acc_coeff, -inv * inv, n))
+    theta_dot, theta = series(rate_coeff), series(rate_coeff, integral)
     c_n_rest = np.asarray(c_n_rest, dtype=float)
     g_n = np.array([0.0, 0.0, gravity])
     w_ie_n = earth.earth_rate_ned(lat)
-    coriolis_n = 2.0 * cross_rows(np.broadcast_to(w_ie_n, v_n.shape), v_n)
-    f_rest = (a_n - g_n + coriolis_n) @ c_n_rest.T  # specific force in R
     w_ie_rest = c_n_rest @ w_ie_n
 
-    # Linear parts exactly, non-linear remainders by Simpson on [t_k, t_k + dt/2, t_k + dt].
-    f_extra = _rotation_minus_identity_times(theta, f_rest)
-    w_extra = (body_rate_from_rotation_vector(theta, theta_dot) - theta_dot
-               + _rotation_minus_identity_times(theta, np.broadcast_to(w_ie_rest, theta.shape)))
-    f_body = f_rest + f_extra
+    # Linear parts exactly, non-linear remainders by Simpson on [t_k, t_k + dt/2, t_k + dt] (compiled: each
+    # node is formed once, without the dozen fine-grid temporaries of the formulas written with numpy).
+    from .vibration_loop import simpson_remainders
 
-    def simpson(values: np.ndarray) -> np.ndarray:
-        return (values[0:-1:2] + 4.0 * values[1::2] + values[2::2]) * (dt / 6.0)
-
-    epochs = slice(0, None, 2)
-    v_rest = v_n[epochs] @ c_n_rest.T
-    coriolis = simpson(coriolis_n @ c_n_rest.T)
-    dv = (np.diff(v_rest, axis=0) - np.tile(c_n_rest @ g_n, (n, 1)) * dt + coriolis + simpson(f_extra))
-    dtheta = np.diff(theta[epochs], axis=0) + w_ie_rest * dt + simpson(w_extra)
-    return VibrationRecord(dt=dt, dtheta=dtheta, dv=dv, f_squared=simpson(f_body * f_body),
-                           position_ned=r_n[epochs], velocity_ned=v_n[epochs], theta=theta[epochs],
+    remainders = simpson_remainders(a_n, v_n, theta, theta_dot, c_n_rest, float(gravity), w_ie_n, w_ie_rest, dt)
+    coriolis, f_extra, w_extra, f_squared = (remainders[:, i:i + 3] for i in range(0, 12, 3))
+    v_epochs, theta_epochs = at_epochs(v_n), at_epochs(theta)
+    v_rest = v_epochs @ c_n_rest.T
+    dv = np.diff(v_rest, axis=0) - (c_n_rest @ g_n) * dt + coriolis + f_extra
+    dtheta = np.diff(theta_epochs, axis=0) + w_ie_rest * dt + w_extra
+    return VibrationRecord(dt=dt, dtheta=dtheta, dv=dv, f_squared=np.ascontiguousarray(f_squared),
+                           position_ned=r_epochs, velocity_ned=v_epochs, theta=theta_epochs,
                            c_n_rest=c_n_rest, lat=float(lat), lon=float(lon), height=float(height),
                            gravity=float(gravity), spectrum=spectrum, seed=int(seed))
 
@@ -288,8 +295,14 @@ def corrected_increments(model: ImuModel, dtheta_raw: np.ndarray, dv_raw: np.nda
     Exact for the linear terms; for a K2 term it uses the square of the interval mean, not the mean of the
     square (the difference is K2 times the specific-force variance inside one interval).
     """
-    f, w = model.apply(np.asarray(dv_raw) / dt, np.asarray(dtheta_raw) / dt)
-    return w * dt, f * dt
+    from .vibration_loop import calibrated_increments
+
+    acc, gyr = model.accelerometer, model.gyroscope
+    no_k2 = acc.K2 is None  # then the fixed-point iteration is not needed
+    return calibrated_increments(
+        np.ascontiguousarray(dtheta_raw, dtype=float), np.ascontiguousarray(dv_raw, dtype=float), float(dt),
+        acc.bias, np.linalg.inv(np.eye(3) + acc.K), np.zeros(3) if no_k2 else acc.K2, 0 if no_k2 else K2_ITERATIONS,
+        gyr.bias, np.zeros((3, 3)) if gyr.G is None else gyr.G, np.linalg.inv(np.eye(3) + gyr.K))
 
 
 __all__ = ["VibrationSpectrum", "VibrationRecord", "STATIC", "vibration_motion", "imu_increments",
