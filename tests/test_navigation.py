@@ -33,6 +33,7 @@ from fixturegen.attitude import (
     quaternion_from_dcm,
     quaternion_from_rotation_vector,
     quaternion_multiply,
+    coning_corrected_rotation_vectors,
     rotation_angle_between,
     sculling_corrected_velocity_increments,
     skew,
@@ -323,8 +324,30 @@ def test_compiled_loop_is_the_interpreted_loop(monkeypatch):
     kwargs = dict(hold_height=False, gravity=9.79)
     compiled = navigate(initial, gyro, accel, 0.01, **kwargs)
     monkeypatch.setattr(navigation_loop, "integrate", navigation_loop.integrate.py_func)
+    monkeypatch.setattr(navigation_loop, "body_increments", navigation_loop.body_increments.py_func)
     interpreted = navigate(initial, gyro, accel, 0.01, **kwargs)
     for name in ("delta_lat", "delta_lon", "delta_height", "v_ned", "quaternion"):
         a, b = getattr(compiled, name), getattr(interpreted, name)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)), err_msg=name)
     assert np.max(np.abs(interpreted.delta_height)) > 1.0  # the record really moves
+
+
+@pytest.mark.parametrize("coning, sculling", [(True, True), (False, True), (True, False), (False, False)])
+def test_compiled_body_increments_are_the_attitude_formulas(coning, sculling):
+    """navigation.loop.body_increments (one compiled pass) against the vectorised formulas of
+    fixturegen.attitude: coning-corrected rotation vectors and their quaternions, sculling-corrected
+    velocity increments, to rounding, from tiny angles (1e-9 rad) to large ones (0.3 rad)."""
+    from fixturegen.navigation.loop import body_increments
+
+    rng = np.random.default_rng(5)
+    scale = 10.0 ** rng.uniform(-9.0, -0.5, (400, 1))
+    dtheta, dv = scale * rng.standard_normal((400, 3)), 0.1 * rng.standard_normal((400, 3))
+    steps, dv_body = body_increments(dtheta, dv, coning, sculling)
+    phi = coning_corrected_rotation_vectors(dtheta, coning)
+    q = quaternion_from_rotation_vector(phi)
+    angle = np.linalg.norm(phi, axis=1)
+    np.testing.assert_allclose(steps[:, 1:], q[:, 1:], rtol=1e-14, atol=0.0)
+    # cos(|phi|/2) - 1, without the cancellation of forming it from the cosine: -2 sin^2(|phi|/4).
+    np.testing.assert_allclose(steps[:, 0], -2.0 * np.sin(angle / 4.0) ** 2, rtol=1e-14, atol=0.0)
+    np.testing.assert_allclose(steps[:, 0] + 1.0, q[:, 0], rtol=0.0, atol=2e-16)
+    np.testing.assert_allclose(dv_body, sculling_corrected_velocity_increments(dtheta, dv, sculling), rtol=1e-14, atol=1e-17)

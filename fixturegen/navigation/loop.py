@@ -116,3 +116,43 @@ def integrate(body_steps, dv_body, dv, start, state, dt, hold_height, anomaly): 
         row[0], row[1], row[2], row[3], row[4] = dlat, dlon, dh, vn, ve
         row[5], row[6], row[7], row[8], row[9] = vd, q0, q1, q2, q3
     return states
+
+
+@njit(cache=True)
+def body_increments(dtheta, dv, coning, sculling):  # pragma: no cover - compiled
+    """``(body_steps (n, 4), dv_body (n, 3))`` for ``integrate`` from angle and velocity increments ``(n, 3)``.
+
+    ``phi_k = dtheta_k + (1/12) dtheta_{k-1} x dtheta_k`` with ``coning`` (else ``dtheta_k``) and its
+    quaternion step ``q(phi_k) - [1, 0, 0, 0]``, the scalar ``cos(|phi|/2) - 1`` formed as
+    ``-2 sin^2(|phi|/4)`` so that it keeps its relative precision; ``dv_k + 1/2 dtheta_k x dv_k`` plus,
+    with ``sculling``, ``(1/12)(dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k)``; ``dtheta_{-1} = dv_{-1} = 0``.
+    One pass: the same formulas as attitude.coning_corrected_rotation_vectors,
+    attitude.sculling_corrected_velocity_increments and attitude.quaternion_from_rotation_vector.
+    """
+    n = dtheta.shape[0]
+    steps = np.empty((n, 4))
+    corrected = np.empty((n, 3))
+    px, py, pz = 0.0, 0.0, 0.0  # the previous increments
+    ux, uy, uz = 0.0, 0.0, 0.0
+    for k in range(n):
+        tx, ty, tz = dtheta[k, 0], dtheta[k, 1], dtheta[k, 2]
+        vx, vy, vz = dv[k, 0], dv[k, 1], dv[k, 2]
+        fx = vx + 0.5 * (ty * vz - tz * vy)
+        fy = vy + 0.5 * (tz * vx - tx * vz)
+        fz = vz + 0.5 * (tx * vy - ty * vx)
+        if sculling:
+            fx += ((py * vz - pz * vy) + (uy * tz - uz * ty)) / 12.0
+            fy += ((pz * vx - px * vz) + (uz * tx - ux * tz)) / 12.0
+            fz += ((px * vy - py * vx) + (ux * ty - uy * tx)) / 12.0
+        corrected[k, 0], corrected[k, 1], corrected[k, 2] = fx, fy, fz
+        ax, ay, az = tx, ty, tz
+        if coning:
+            ax += (py * tz - pz * ty) / 12.0
+            ay += (pz * tx - px * tz) / 12.0
+            az += (px * ty - py * tx) / 12.0
+        angle = math.sqrt(ax * ax + ay * ay + az * az)
+        quarter = math.sin(0.25 * angle)
+        scale = 0.5 if angle == 0.0 else math.sin(0.5 * angle) / angle
+        steps[k, 0], steps[k, 1], steps[k, 2], steps[k, 3] = -2.0 * quarter * quarter, scale * ax, scale * ay, scale * az
+        px, py, pz, ux, uy, uz = tx, ty, tz, vx, vy, vz
+    return steps, corrected

@@ -24,8 +24,8 @@ The vertical channel of a free inertial navigator is unstable: a height error ``
 ``hold_height=True`` (the default, meant for static tests on a turntable) holds the height at its
 initial value and the down velocity at zero; ``hold_height=False`` integrates the free vertical channel.
 
-The corrections of all samples are formed here with numpy; the per-sample update, which depends on the
-previous state, is the numba-compiled loop of ``fixturegen.navigation.loop``.
+The coning and sculling corrections (the formulas of ``fixturegen.attitude``) and the per-sample update,
+which depends on the previous state, are the numba-compiled loops of ``fixturegen.navigation.loop``.
 """
 
 from __future__ import annotations
@@ -37,11 +37,9 @@ import numpy as np
 from fixturegen import earth
 from fixturegen.attitude import (
     check_rotation_matrix,
-    coning_corrected_rotation_vectors,
     dcm_from_quaternion,
     euler_from_dcm,
     quaternion_from_dcm,
-    sculling_corrected_velocity_increments,
 )
 
 
@@ -146,9 +144,6 @@ def navigate(initial: InitialState, gyro: np.ndarray, accel: np.ndarray, dt: flo
     gravity still varies with position as the normal field does. ``None`` uses normal gravity alone.
     """
     dtheta, dv = _increments(gyro, accel, dt, increments)
-    phi = coning_corrected_rotation_vectors(dtheta, coning)
-    dv_body = sculling_corrected_velocity_increments(dtheta, dv, sculling)
-    body_steps = _quaternion_steps(phi)
 
     lat0, lon0, h0 = float(initial.lat), float(initial.lon), float(initial.height)
     # Position is integrated as offsets from the start: a displacement of a few nm per step would
@@ -160,26 +155,17 @@ def navigate(initial: InitialState, gyro: np.ndarray, accel: np.ndarray, dt: flo
     q0, q1, q2, q3 = (float(x) for x in initial.quaternion())
     anomaly = 0.0 if gravity is None else float(gravity) - float(earth.normal_gravity(lat0, h0))
 
-    from fixturegen.navigation.loop import integrate  # numba: imported only when something navigates
+    from fixturegen.navigation import loop  # numba: imported only when something navigates
 
-    table = integrate(np.ascontiguousarray(body_steps), np.ascontiguousarray(dv_body), np.ascontiguousarray(dv),
-                      np.array([lat0, h0]), np.array([dlat, dlon, dh, vn, ve, vd, q0, q1, q2, q3]), float(dt),
-                      bool(hold_height), anomaly)
+    dtheta, dv = np.ascontiguousarray(dtheta), np.ascontiguousarray(dv)
+    body_steps, dv_body = loop.body_increments(dtheta, dv, bool(coning), bool(sculling))
+    table = loop.integrate(body_steps, dv_body, dv, np.array([lat0, h0]),
+                           np.array([dlat, dlon, dh, vn, ve, vd, q0, q1, q2, q3]), float(dt), bool(hold_height), anomaly)
     return NavigationResult(
         time=np.arange(len(table)) * dt, start=(lat0, lon0, h0),
         delta_lat=table[:, 0], delta_lon=table[:, 1], delta_height=table[:, 2],
         v_ned=table[:, 3:6], quaternion=table[:, 6:10],
     )
-
-
-def _quaternion_steps(phi: np.ndarray) -> np.ndarray:
-    """``q(phi) - [1, 0, 0, 0]`` for rotation vectors ``phi`` (rad, ``(n, 3)``), accurate for tiny angles.
-
-    ``cos(x/2) - 1`` is formed as ``-2 sin^2(x/4)`` so that it keeps its relative precision.
-    """
-    angle = np.linalg.norm(phi, axis=1)
-    scalar = -2.0 * np.sin(0.25 * angle) ** 2
-    return np.column_stack([scalar, (0.5 * np.sinc(angle / (2.0 * np.pi)))[:, None] * phi])
 
 
 def _increments(gyro, accel, dt, increments: bool) -> tuple:
