@@ -8,6 +8,7 @@ with zero deviations (segments.reference_models). Everything is SI inside; the r
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -275,8 +276,9 @@ class NavigationErrors:
     velocity: np.ndarray
     label: str = ""
 
-    @property
+    @functools.cached_property
     def horizontal(self) -> np.ndarray:
+        """Horizontal position error (m); kept, since the report and Fig. 9 read it several times."""
         return np.hypot(self.position[:, 0], self.position[:, 1])
 
     def decimated(self, step: int) -> "NavigationErrors":
