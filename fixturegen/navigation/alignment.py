@@ -165,7 +165,11 @@ def fine_alignment(gyro: np.ndarray, accel: np.ndarray, lat_rad: float, height_m
     c_n_b, errors = _solve_static(means, g, omega_ie_n)
 
     jacobian = _solution_jacobian(means, c_n_b, g, omega_ie_n)
-    covariance_of_means = np.cov(np.hstack([accel, gyro]), rowvar=False) / gyro.shape[0]
+    # The sample covariance, as np.cov(rowvar=False) forms it but without its transposed copies (half the time).
+    centered = np.hstack([accel, gyro])
+    centered -= means
+    n = gyro.shape[0]
+    covariance_of_means = (centered.T @ centered) / ((n - 1) * n)
     covariance = jacobian @ covariance_of_means @ jacobian.T
 
     roll, pitch, heading = euler_from_dcm(c_n_b)

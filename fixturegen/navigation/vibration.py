@@ -20,8 +20,9 @@ What the sensors sense (navigator conventions, docs/navigation.md):
 increments over each sample interval are exact where the signal is linear in the multisine (the
 differences ``v(t_k+1) - v(t_k)``, ``theta(t_k+1) - theta(t_k)``); the small non-linear remainder
 (rotation of the specific force by ``theta`` ~ 1e-4 rad, coning) and the ``f*f`` integral of a K2 term are
-integrated by Simpson's rule at half the sample interval. Neglected: transport rate (``|v| ~ 0.03 m/s``:
-~5e-9 rad/s), the change of gravity and of the nav frame over a sub-millimetre displacement.
+integrated by Simpson's rule at half the sample interval (compiled: ``navigation.vibration_loop``). Neglected:
+transport rate (``|v| ~ 0.03 m/s``: ~5e-9 rad/s), the change of gravity and of the nav frame over a
+sub-millimetre displacement.
 
 ``imu_increments`` passes the true increments through an INS error model (``ImuModel.forward``, linear in
 the increments, plus ``K2 * integral(f*f)``), a Gauss-Markov bias, white noise and quantisation, as the
@@ -36,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import earth
-from ..attitude import cross_rows, skew
+from ..attitude import skew
 from ..calibration.imu_model import K2_ITERATIONS, ImuModel
 from .strapdown import InitialState
 from ..calibration.simulate import G0, Truth, gauss_markov, quantise
@@ -158,27 +159,11 @@ def rotation_passive(theta: np.ndarray) -> np.ndarray:
     return np.eye(3) - s1[..., None, None] * k + s2[..., None, None] * (k @ k)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.cross; for rows of equal (n, 3) arrays written out (attitude.cross_rows: the same numbers, ~3x faster
-    on the long records here)."""
-    a, b = np.asarray(a), np.asarray(b)
-    if a.ndim == 2 and a.shape == b.shape and a.shape[1] == 3:
-        return cross_rows(a, b)
-    return np.cross(a, b)
-
-
-def _rotation_minus_identity_times(theta: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """``(exp(-[theta x]) - I) x`` per row, without forming the matrices."""
-    s1, s2, _ = _coefficients(np.linalg.norm(theta, axis=-1))
-    cross = _cross(theta, vectors)
-    return -s1[:, None] * cross + s2[:, None] * _cross(theta, cross)
-
-
 def body_rate_from_rotation_vector(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
     """Angular velocity of the frame ``exp(-[theta x])`` relative to R, in its own axes: ``J_r(theta) theta'``."""
     _, s2, s3 = _coefficients(np.linalg.norm(theta, axis=-1))
-    cross = _cross(theta, theta_dot)
-    return theta_dot - s2[..., None] * cross + s3[..., None] * _cross(theta, cross)
+    cross = np.cross(theta, theta_dot)
+    return theta_dot - s2[..., None] * cross + s3[..., None] * np.cross(theta, cross)
 
 
 def _multisine(rng: np.random.Generator, psd: float, band: tuple, duration: float, length: int) -> np.ndarray:
