@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rotation_coefficients(angle):  # pragma: no cover - compiled
     """sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3 (vibration._coefficients, for one angle)."""
     a2 = angle * angle
@@ -26,7 +26,7 @@ def _rotation_coefficients(angle):  # pragma: no cover - compiled
     return s / angle, (1.0 - c) / angle**2, (angle - s) / angle**3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _node(j, acceleration, velocity, theta, theta_dot, c_n_rest, gravity, w_ie_n, w_ie_rest, out):  # pragma: no cover
     """Node ``j`` of the fine grid (index taken modulo the period): ``out`` = (Coriolis in R, f_extra,
     w_extra, f_B * f_B), 12 values (vibration module doc for the formulas)."""
