@@ -310,11 +310,13 @@ class NavigationRun:
 
 def navigate_with_coefficients(record: VibrationRecord, truth: Truth, imu_seed: int,
                                coefficients: dict[str, ImuModel],
-                               initial: dict[str, InitialState] | None = None) -> NavigationRun:
+                               initial: dict[str, InitialState] | None = None,
+                               raw: tuple | None = None) -> NavigationRun:
     """Raw IMU increments of the record (truth's errors and noise, ``imu_seed``), corrected with each set
     of coefficients and navigated; errors against truth. ``initial``: per label, an initial state other
-    than the true one (e.g. from a self-alignment)."""
-    dtheta_raw, dv_raw = imu_increments(record, truth, imu_seed)
+    than the true one (e.g. from a self-alignment). ``raw``: ``imu_increments(record, truth, imu_seed)``
+    when the caller has it already (Fig. 9 uses each record's twice)."""
+    dtheta_raw, dv_raw = raw if raw is not None else imu_increments(record, truth, imu_seed)
     run = NavigationRun(record, imu_seed)
     for label, model in coefficients.items():
         dtheta, dv = corrected_increments(model, dtheta_raw, dv_raw, record.dt)
@@ -323,11 +325,12 @@ def navigate_with_coefficients(record: VibrationRecord, truth: Truth, imu_seed: 
     return run
 
 
-def self_aligned_states(record: VibrationRecord, truth: Truth, imu_seed: int,
-                        coefficients: dict[str, ImuModel]) -> dict[str, tuple[InitialState, np.ndarray]]:
+def self_aligned_states(record: VibrationRecord, truth: Truth, imu_seed: int, coefficients: dict[str, ImuModel],
+                        raw: tuple | None = None) -> dict[str, tuple[InitialState, np.ndarray]]:
     """Initial states from a fine alignment of a static record with each coefficient set, and the
-    alignment's attitude error against the true case attitude (rad, N E D)."""
-    dtheta_raw, dv_raw = imu_increments(record, truth, imu_seed)
+    alignment's attitude error against the true case attitude (rad, N E D). ``raw`` as for
+    ``navigate_with_coefficients``."""
+    dtheta_raw, dv_raw = raw if raw is not None else imu_increments(record, truth, imu_seed)
     out = {}
     for label, model in coefficients.items():
         dtheta, dv = corrected_increments(model, dtheta_raw, dv_raw, record.dt)

@@ -27,7 +27,7 @@ from ..atomic import replace_folder
 from ..derivation.metrics import matrix_metrics, vee
 from ..derivation.metrics_report import plot_sweeps, sweep
 from ..model.plan import load_plan
-from ..navigation.vibration import STATIC, VibrationSpectrum, vibration_motion
+from ..navigation.vibration import STATIC, VibrationSpectrum, imu_increments, vibration_motion
 from ..units import ARCMIN, ARCSEC, DEG
 from .evaluation import (EVALUATION_MODEL, analytic_values, axis_toward_index, azimuth_references,
                          calibrate_models, coefficient_change, correction_rotation, navigate_with_coefficients,
@@ -307,13 +307,18 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
     res.seeds.append(("Fig. 9 IMU noise, static record", [seed + 21], paper_cmd))
     res.seeds.append(("Fig. 9 IMU noise, vibration record", [seed + 22], paper_cmd))
     steps("Fig. 9 records")
-    runs = {"static": navigate_with_coefficients(records["static"], special_truth, seed + 21, coefficients)}
+    raw = {"static": imu_increments(records["static"], special_truth, seed + 21),  # each is used twice
+           "vibration": imu_increments(records["vibration"], special_truth, seed + 22)}
+    runs = {"static": navigate_with_coefficients(records["static"], special_truth, seed + 21, coefficients,
+                                                 raw=raw["static"])}
     steps("Fig. 9 navigation at rest", 3)
-    runs["vibration"] = navigate_with_coefficients(records["vibration"], special_truth, seed + 22, vibrated)
+    runs["vibration"] = navigate_with_coefficients(records["vibration"], special_truth, seed + 22, vibrated,
+                                                   raw=raw["vibration"])
     steps("Fig. 9 navigation under vibration", len(vibrated))
-    aligned = self_aligned_states(records["static"], special_truth, seed + 21, vibrated)
+    aligned = self_aligned_states(records["static"], special_truth, seed + 21, vibrated, raw=raw["static"])
     runs["vibration, self-aligned"] = navigate_with_coefficients(records["vibration"], special_truth, seed + 22,
-                                                                 vibrated, {k: v[0] for k, v in aligned.items()})
+                                                                 vibrated, {k: v[0] for k, v in aligned.items()},
+                                                                 raw=raw["vibration"])
     steps("Fig. 9 navigation, self-aligned", len(vibrated))
     phi9 = -vee(correction_rotation(special_full))
     tilt_n = c_rest.T @ phi9
