@@ -8,25 +8,42 @@ this process, so the ratio is what compiling bought. Also shown: the compiled mo
 Python (`integrate.py_func`), which is slower still (element access of numpy arrays). A moving record with the free vertical channel (noise on rates and specific force);
 CPU time (time.process_time), medians over `--repeat`, both in this process. The first compiled call
 (numba compile or cache load) is timed separately. Target (issue 15): >= 20x.
+
+    .venv/bin/python benchmarks/bench_navigation.py --paper [--repeat 5]
+
+Fig. 9 of `fixturegen paper`, in this process: `vibration_motion` of the paper's static and vibrated
+records (300 s at 1 kHz) and `navigate_with_coefficients` over them as paper/run.py calls it (3 + 4 + 4
+coefficient sets: 11 navigations of 3e5 steps; the vibrated record's raw increments made once for its
+two passes, as run.py now does, and once per pass in the baseline, as it did), against the implementation before the compiled
+remainders and corrections (commit 7c21eee, its functions copied below as `baseline_*`), interleaved,
+CPU medians over `--repeat`, one BLAS thread (as the CLI). The coefficient sets are the truth's model
+and variants of it (the paper's are calibrated: the same kinds of terms). Also the numba compile of
+the new kernels in a fresh cache (a child process with NUMBA_CACHE_DIR empty against one warm).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # as the CLI sets them (cli._one_blas_thread)
+    os.environ.setdefault(_name, "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fixturegen.navigation import loop as navigation_loop  # noqa: E402
 from fixturegen.attitude import dcm_from_euler  # noqa: E402
 from fixturegen.navigation.strapdown import InitialState, navigate  # noqa: E402
-from timing import cpu_median  # noqa: E402
+from timing import child_cpu_seconds, cpu_median  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "63bfc24"  # the last commit with the interpreted navigation loop
@@ -48,7 +65,11 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=600.0)
     parser.add_argument("--rate", type=float, default=400.0, help="sample rate, Hz")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--paper", action="store_true", help="Fig. 9 of the paper run instead (module doc)")
     args = parser.parse_args()
+    if args.paper:
+        paper_navigation(args.repeat)
+        return
     n = int(args.seconds * args.rate)
     rng = np.random.default_rng(0)
     gyro = 1e-3 * rng.standard_normal((n, 3))
@@ -79,6 +100,237 @@ def main() -> None:
     print(f"  navigate of {BEFORE} (interpreted loop)     {before:8.3f} s  ({before / n * 1e9:6.0f} ns/sample)")
     print(f"  navigation.loop.integrate.py_func           {interpreted:8.3f} s  ({interpreted / n * 1e9:6.0f} ns/sample)")
     print(f"  speed-up over {BEFORE}: {before / compiled:.1f}x; largest velocity difference {difference:.1e} m/s")
+
+
+
+# --- Fig. 9: the baseline, copied from fixturegen/navigation/vibration.py, strapdown.py and
+# paper/evaluation.py as they were before the compiled remainders and corrections ----------------------
+
+from fixturegen import earth  # noqa: E402
+from fixturegen.attitude import (coning_corrected_rotation_vectors, cross_rows,  # noqa: E402
+                                 sculling_corrected_velocity_increments)
+from fixturegen.calibration.simulate import G0  # noqa: E402
+from fixturegen.navigation.strapdown import NavigationResult, _increments  # noqa: E402
+from fixturegen.navigation.vibration import VibrationRecord, _multisine, imu_increments  # noqa: E402
+from fixturegen.paper.evaluation import NavigationRun, navigation_errors  # noqa: E402
+
+
+def baseline_coefficients(angle):
+    small = angle < 1e-2
+    a = np.where(small, 1.0, angle)
+    a2 = angle * angle
+    s1 = np.where(small, 1.0 - a2 / 6.0 + a2 * a2 / 120.0, np.sin(a) / a)
+    s2 = np.where(small, 0.5 - a2 / 24.0 + a2 * a2 / 720.0, (1.0 - np.cos(a)) / a**2)
+    s3 = np.where(small, 1.0 / 6.0 - a2 / 120.0 + a2 * a2 / 5040.0, (a - np.sin(a)) / a**3)
+    return s1, s2, s3
+
+
+def baseline_cross(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    if a.ndim == 2 and a.shape == b.shape and a.shape[1] == 3:
+        return cross_rows(a, b)
+    return np.cross(a, b)
+
+
+def baseline_rotation_minus_identity_times(theta, vectors):
+    s1, s2, _ = baseline_coefficients(np.linalg.norm(theta, axis=-1))
+    cross = baseline_cross(theta, vectors)
+    return -s1[:, None] * cross + s2[:, None] * baseline_cross(theta, cross)
+
+
+def baseline_body_rate_from_rotation_vector(theta, theta_dot):
+    _, s2, s3 = baseline_coefficients(np.linalg.norm(theta, axis=-1))
+    cross = baseline_cross(theta, theta_dot)
+    return theta_dot - s2[..., None] * cross + s3[..., None] * baseline_cross(theta, cross)
+
+
+def baseline_vibration_motion(spectrum, duration_s, sample_rate_hz, c_n_rest, lat, lon, height, gravity, seed):
+    n = int(round(duration_s * sample_rate_hz))
+    dt = 1.0 / sample_rate_hz
+    duration = n * dt
+    rng = np.random.default_rng(seed)
+    fine = 2 * n
+    acc_coeff = _multisine(rng, spectrum.accel_psd_g2_hz * G0**2, spectrum.accel_band_hz, duration, fine)
+    rate_coeff = _multisine(rng, spectrum.angular_psd_rad2_s2_hz, spectrum.angular_band_hz, duration, fine)
+    omega = 2.0 * math.pi * np.arange(fine // 2 + 1) / duration
+    inv = np.zeros_like(omega)
+    inv[1:] = 1.0 / omega[1:]
+
+    def series(coefficients, power):
+        values = np.fft.irfft(coefficients * (-1j * inv) ** power, n=fine, axis=1).T
+        return np.vstack([values, values[:1]])
+
+    a_n, v_n, r_n = series(acc_coeff, 0), series(acc_coeff, 1), series(acc_coeff, 2)
+    theta_dot, theta = series(rate_coeff, 0), series(rate_coeff, 1)
+    c_n_rest = np.asarray(c_n_rest, dtype=float)
+    g_n = np.array([0.0, 0.0, gravity])
+    w_ie_n = earth.earth_rate_ned(lat)
+    coriolis_n = 2.0 * cross_rows(np.broadcast_to(w_ie_n, v_n.shape), v_n)
+    f_rest = (a_n - g_n + coriolis_n) @ c_n_rest.T
+    w_ie_rest = c_n_rest @ w_ie_n
+    f_extra = baseline_rotation_minus_identity_times(theta, f_rest)
+    w_extra = (baseline_body_rate_from_rotation_vector(theta, theta_dot) - theta_dot
+               + baseline_rotation_minus_identity_times(theta, np.broadcast_to(w_ie_rest, theta.shape)))
+    f_body = f_rest + f_extra
+
+    def simpson(values):
+        return (values[0:-1:2] + 4.0 * values[1::2] + values[2::2]) * (dt / 6.0)
+
+    epochs = slice(0, None, 2)
+    v_rest = v_n[epochs] @ c_n_rest.T
+    coriolis = simpson(coriolis_n @ c_n_rest.T)
+    dv = (np.diff(v_rest, axis=0) - np.tile(c_n_rest @ g_n, (n, 1)) * dt + coriolis + simpson(f_extra))
+    dtheta = np.diff(theta[epochs], axis=0) + w_ie_rest * dt + simpson(w_extra)
+    return VibrationRecord(dt=dt, dtheta=dtheta, dv=dv, f_squared=simpson(f_body * f_body),
+                           position_ned=r_n[epochs], velocity_ned=v_n[epochs], theta=theta[epochs],
+                           c_n_rest=c_n_rest, lat=float(lat), lon=float(lon), height=float(height),
+                           gravity=float(gravity), spectrum=spectrum, seed=int(seed))
+
+
+def baseline_quaternion_steps(phi):
+    angle = np.linalg.norm(phi, axis=1)
+    scalar = -2.0 * np.sin(0.25 * angle) ** 2
+    return np.column_stack([scalar, (0.5 * np.sinc(angle / (2.0 * np.pi)))[:, None] * phi])
+
+
+def baseline_navigate(initial, gyro, accel, dt, *, increments=False, hold_height=True, coning=True,
+                      sculling=True, gravity=None):
+    dtheta, dv = _increments(gyro, accel, dt, increments)
+    phi = coning_corrected_rotation_vectors(dtheta, coning)
+    dv_body = sculling_corrected_velocity_increments(dtheta, dv, sculling)
+    body_steps = baseline_quaternion_steps(phi)
+    lat0, lon0, h0 = float(initial.lat), float(initial.lon), float(initial.height)
+    dlat = dlon = dh = 0.0
+    vn, ve, vd = (float(x) for x in initial.v_ned)
+    if hold_height:
+        vd = 0.0
+    q0, q1, q2, q3 = (float(x) for x in initial.quaternion())
+    anomaly = 0.0 if gravity is None else float(gravity) - float(earth.normal_gravity(lat0, h0))
+    table = navigation_loop.integrate(np.ascontiguousarray(body_steps), np.ascontiguousarray(dv_body),
+                                      np.ascontiguousarray(dv), np.array([lat0, h0]),
+                                      np.array([dlat, dlon, dh, vn, ve, vd, q0, q1, q2, q3]), float(dt),
+                                      bool(hold_height), anomaly)
+    return NavigationResult(time=np.arange(len(table)) * dt, start=(lat0, lon0, h0),
+                            delta_lat=table[:, 0], delta_lon=table[:, 1], delta_height=table[:, 2],
+                            v_ned=table[:, 3:6], quaternion=table[:, 6:10])
+
+
+def baseline_navigate_with_coefficients(record, truth, imu_seed, coefficients, initial=None):
+    dtheta_raw, dv_raw = imu_increments(record, truth, imu_seed)
+    run = NavigationRun(record, imu_seed)
+    for label, model in coefficients.items():
+        f, w = model.apply(np.asarray(dv_raw) / record.dt, np.asarray(dtheta_raw) / record.dt)
+        dtheta, dv = w * record.dt, f * record.dt
+        result = baseline_navigate((initial or {}).get(label) or record.initial_state(), dtheta, dv, record.dt,
+                                   increments=True, gravity=record.gravity)
+        run.errors[label] = navigation_errors(result, record, label)
+    return run
+
+
+def paper_navigation(repeat: int) -> None:
+    """Fig. 9's vibration records and navigations, new against baseline (module doc)."""
+    from fixturegen import resources
+    from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
+    from fixturegen.calibration.simulate import load_truth, true_reference_models
+    from fixturegen.model.plan import load_plan
+    from fixturegen.navigation.vibration import STATIC, vibration_motion
+    from fixturegen.paper.evaluation import navigate_with_coefficients
+    from fixturegen.paper.run import NAV_INDEX, NAV_TILT, SIZES, SPECTRUM
+
+    examples = resources.examples_dir()
+    truth = load_truth(examples / "truth" / "paper_special45_k2.yaml")
+    plan = load_plan(examples / "plans" / "paper_special45.yaml")
+    true_model = true_reference_models(plan, truth)["default"]
+    c_rest = true_model.dcm(NAV_TILT, NAV_INDEX)[0]
+    site = plan.station.site
+    sizes = SIZES[False]
+    acc, gyr = truth.imu.accelerometer, truth.imu.gyroscope
+    static_sets = {"true": truth.imu,
+                   "scaled": ImuModel(AccelerometerModel(acc.bias, 1.1 * acc.K, acc.K2), GyroModel(gyr.bias, 0.9 * gyr.K, gyr.G)),
+                   "zero": ImuModel()}
+    vibrated_sets = {**static_sets, "no K2": ImuModel(AccelerometerModel(acc.bias, acc.K, None), gyr)}
+
+    def records_of(motion):
+        return {name: motion(spectrum, sizes["nav_s"], sizes["nav_hz"], c_rest, true_model.latitude,
+                             float(site.longitude), float(site.height), true_model.gravity, 20)
+                for name, spectrum in (("static", STATIC), ("vibration", SPECTRUM))}
+
+    def navigations(records):
+        """As paper/run.py now: the vibrated record's raw increments made once for its two passes."""
+        raw = imu_increments(records["vibration"], truth, 22)
+        return [navigate_with_coefficients(records["static"], truth, 21, static_sets),
+                navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets, raw=raw),
+                navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets, raw=raw)]
+
+    def baseline_navigations(records):
+        return [baseline_navigate_with_coefficients(records["static"], truth, 21, static_sets),
+                baseline_navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets),
+                baseline_navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets)]
+
+    implementations = {"new": (vibration_motion, navigations),
+                       "baseline": (baseline_vibration_motion, baseline_navigations)}
+    outputs = {}
+    for name, (motion, navigation) in implementations.items():  # untimed: numba cache loads, imports
+        records = records_of(motion)
+        outputs[name] = records, navigation(records)
+    times = {name: {"motion": [], "navigation": []} for name in implementations}
+    for _ in range(repeat):
+        for name, (motion, navigation) in implementations.items():
+            start = time.process_time()
+            records = records_of(motion)
+            middle = time.process_time()
+            navigation(records)
+            times[name]["motion"].append(middle - start)
+            times[name]["navigation"].append(time.process_time() - middle)
+
+    (new_records, new_runs), (old_records, old_runs) = outputs["new"], outputs["baseline"]
+    worst = 0.0
+    for new_run, old_run in zip(new_runs, old_runs):
+        for label, errors in old_run.errors.items():
+            for field in ("position", "velocity"):
+                reference = getattr(errors, field)
+                worst = max(worst, np.max(np.abs(getattr(new_run.errors[label], field) - reference)) / np.max(np.abs(reference)))
+    motion_worst = max(np.max(np.abs(getattr(new_records[k], f) - getattr(old_records[k], f))) / np.max(np.abs(getattr(old_records[k], f)))
+                       for k in new_records for f in ("dv", "dtheta", "f_squared"))
+    median = {name: {part: float(np.median(values)) for part, values in parts.items()} for name, parts in times.items()}
+    n = new_records["vibration"].n
+    print(f"Fig. 9 of the paper: 2 records of {n} samples, 11 navigations; CPU time, medians of {repeat}:")
+    print(f"{'':33s}{'baseline':>10s}{'new':>10s}{'ratio':>8s}")
+    for part, title in (("motion", "vibration_motion x2"), ("navigation", "navigate_with_coefficients x3")):
+        old, new = median["baseline"][part], median["new"][part]
+        print(f"  {title:31s}{old:9.3f}s{new:9.3f}s{old / new:7.2f}x")
+    old, new = sum(median["baseline"].values()), sum(median["new"].values())
+    print(f"  {'both':31s}{old:9.3f}s{new:9.3f}s{old / new:7.2f}x")
+    print(f"  largest difference, relative to each series' largest value: records {motion_worst:.1e}, "
+          f"navigation errors {worst:.1e}")
+    loop_only = _compile_cost(LOOP_ONLY)
+    print(f"  numba compile in a fresh cache (once per install): {_compile_cost(FIG9_KERNELS):.2f} s CPU for every "
+          f"kernel of this path, {loop_only:.2f} s of it for navigation.loop.integrate alone (the baseline's)")
+
+
+# Child scripts for _compile_cost: a short record through every kernel of Fig. 9, and the strapdown
+# update alone (what the baseline compiles).
+FIG9_KERNELS = ("from fixturegen.navigation.vibration import VibrationSpectrum, vibration_motion, corrected_increments;"
+                "from fixturegen.navigation.strapdown import navigate; from fixturegen.calibration.imu_model import ImuModel;"
+                "import numpy as np; r = vibration_motion(VibrationSpectrum(), 1.0, 1000.0, np.eye(3), 0.6, 0.2, 0.0, 9.8, 1);"
+                "d = corrected_increments(ImuModel(), r.dtheta, r.dv, r.dt);"
+                "navigate(r.initial_state(), d[0], d[1], r.dt, increments=True)")
+LOOP_ONLY = ("import numpy as np; from fixturegen.navigation.loop import integrate;"
+             "integrate(np.zeros((9, 4)), np.zeros((9, 3)), np.zeros((9, 3)), np.array([0.6, 0.0]),"
+             " np.array([0.0] * 6 + [1.0, 0.0, 0.0, 0.0]), 0.001, True, 0.0)")
+
+
+def _compile_cost(script: str) -> float:
+    """CPU of a child running `script` with an empty numba cache, minus the same child with a warm one
+    (the median of three each)."""
+    command = [sys.executable, "-c", script]
+    child_cpu_seconds(command)  # fills the warm cache
+    warm = sorted(child_cpu_seconds(command) for _ in range(3))[1]
+    cold = []
+    for _ in range(3):
+        with tempfile.TemporaryDirectory() as cache:
+            cold.append(child_cpu_seconds(command, env={**os.environ, "NUMBA_CACHE_DIR": cache}))
+    return sorted(cold)[1] - warm
 
 
 if __name__ == "__main__":
