@@ -203,3 +203,15 @@ def test_compiled_calibration_of_increments_is_imu_model_apply(record):
         dtheta, dv = corrected_increments(model, dtheta_raw, dv_raw, record.dt)
         np.testing.assert_allclose(dv, f * record.dt, rtol=1e-13, atol=1e-15 * np.max(np.abs(dv)))
         np.testing.assert_allclose(dtheta, w * record.dt, rtol=1e-13, atol=1e-15 * np.max(np.abs(dtheta)))
+
+
+def test_compiled_rotation_coefficients_on_both_sides_of_the_series_switch():
+    """The compiled sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3 against their Taylor series summed to
+    convergence, for vibration angles (series branch, < 1e-2) and beyond (closed forms, to 2 rad)."""
+    from fixturegen.navigation.vibration_loop import _rotation_coefficients
+
+    for angle in (0.0, 3e-5, 9.9e-3, 1e-2, 0.3, 2.0):
+        series = [sum((-1.0) ** k * angle ** (2 * k) / math.factorial(2 * k + shift) for k in range(15))
+                  for shift in (1, 2, 3)]
+        # the closed forms lose ~ulp(1)/t^2 to cancellation just above the switch
+        assert _rotation_coefficients(angle) == pytest.approx(series, rel=1e-11, abs=0.0)

@@ -1,10 +1,10 @@
 """The per-node non-linear part of ``vibration_motion`` and the calibration of its increments, compiled with numba.
 
 Imported only when a vibration record is made or corrected (as ``navigation.loop``: numba's import, and
-without a cache a compile of about a second, paid once per install). The numpy formulation these replace
-forms a dozen (2n + 1, 3) temporaries per record; here each Simpson node is formed once, in registers.
-No fastmath: every sum is taken in the order the numpy formulas take it, so the two agree to rounding
-(tests/test_vibration.py checks the result against the plain matrix formulas).
+without a cache a compile of ~3 s CPU, paid once per install; benchmarks/bench_navigation.py --paper).
+Written with numpy, the remainders form a dozen (2n + 1, 3) temporaries per record; here each Simpson
+node is formed once, in registers. No fastmath: the sums are those of the module doc's formulas, so
+the results agree with them to rounding (tests/test_vibration.py evaluates them independently).
 """
 
 from __future__ import annotations
