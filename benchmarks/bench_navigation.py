@@ -104,25 +104,16 @@ def main() -> None:
 
 
 # --- Fig. 9: the baseline, copied from fixturegen/navigation/vibration.py, strapdown.py and
-# paper/evaluation.py as they were before the compiled remainders and corrections ----------------------
+# paper/evaluation.py as they were before the compiled remainders and corrections (the helpers that
+# have not changed since are imported) ---------------------------------------------------------------
 
 from fixturegen import earth  # noqa: E402
 from fixturegen.attitude import (coning_corrected_rotation_vectors, cross_rows,  # noqa: E402
                                  sculling_corrected_velocity_increments)
 from fixturegen.calibration.simulate import G0  # noqa: E402
 from fixturegen.navigation.strapdown import NavigationResult, _increments  # noqa: E402
-from fixturegen.navigation.vibration import VibrationRecord, _multisine, imu_increments  # noqa: E402
+from fixturegen.navigation.vibration import VibrationRecord, _coefficients, _multisine, imu_increments  # noqa: E402
 from fixturegen.paper.evaluation import NavigationRun, navigation_errors  # noqa: E402
-
-
-def baseline_coefficients(angle):
-    small = angle < 1e-2
-    a = np.where(small, 1.0, angle)
-    a2 = angle * angle
-    s1 = np.where(small, 1.0 - a2 / 6.0 + a2 * a2 / 120.0, np.sin(a) / a)
-    s2 = np.where(small, 0.5 - a2 / 24.0 + a2 * a2 / 720.0, (1.0 - np.cos(a)) / a**2)
-    s3 = np.where(small, 1.0 / 6.0 - a2 / 120.0 + a2 * a2 / 5040.0, (a - np.sin(a)) / a**3)
-    return s1, s2, s3
 
 
 def baseline_cross(a, b):
@@ -133,13 +124,13 @@ def baseline_cross(a, b):
 
 
 def baseline_rotation_minus_identity_times(theta, vectors):
-    s1, s2, _ = baseline_coefficients(np.linalg.norm(theta, axis=-1))
+    s1, s2, _ = _coefficients(np.linalg.norm(theta, axis=-1))
     cross = baseline_cross(theta, vectors)
     return -s1[:, None] * cross + s2[:, None] * baseline_cross(theta, cross)
 
 
 def baseline_body_rate_from_rotation_vector(theta, theta_dot):
-    _, s2, s3 = baseline_coefficients(np.linalg.norm(theta, axis=-1))
+    _, s2, s3 = _coefficients(np.linalg.norm(theta, axis=-1))
     cross = baseline_cross(theta, theta_dot)
     return theta_dot - s2[..., None] * cross + s3[..., None] * baseline_cross(theta, cross)
 
