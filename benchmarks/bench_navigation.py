@@ -14,18 +14,18 @@ CPU time (time.process_time), medians over `--repeat`, both in this process. The
 Fig. 9 of `fixturegen paper`, in this process: `vibration_motion` of the paper's static and vibrated
 records (300 s at 1 kHz) and `navigate_with_coefficients` over them as paper/run.py calls it (3 + 4 + 4
 coefficient sets: 11 navigations of 3e5 steps; the vibrated record's raw increments made once for its
-two passes, as run.py now does, and once per pass in the baseline, as it did), against the implementation before the compiled
-remainders and corrections (commit 7c21eee, its functions copied below as `baseline_*`), interleaved,
-CPU medians over `--repeat`, one BLAS thread (as the CLI). The coefficient sets are the truth's model
-and variants of it (the paper's are calibrated: the same kinds of terms). Also the numba compile of
-the new kernels in a fresh cache (a child process with NUMBA_CACHE_DIR empty against one warm).
+two passes, as run.py now does, and once per pass in the baseline, as it did). The baseline is commit
+7c21eee, before the compiled remainders and corrections: its vibration.py and strapdown.py loaded from
+git beside today's (`timing.module_at`). Interleaved, CPU medians over `--repeat`, one BLAS thread (as
+the CLI). The coefficient sets are the truth's model and variants of it (the paper's are calibrated:
+the same kinds of terms). Also the numba compile of the new kernels in a fresh cache (a child process
+with NUMBA_CACHE_DIR empty against one warm).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
-import math
 import os
 import subprocess
 import sys
@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fixturegen.navigation import loop as navigation_loop  # noqa: E402
 from fixturegen.attitude import dcm_from_euler  # noqa: E402
 from fixturegen.navigation.strapdown import InitialState, navigate  # noqa: E402
-from timing import child_cpu_seconds, cpu_median  # noqa: E402
+from timing import child_cpu_seconds, cpu_median, module_at  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "63bfc24"  # the last commit with the interpreted navigation loop
@@ -103,119 +103,31 @@ def main() -> None:
 
 
 
-# --- Fig. 9: the baseline, copied from fixturegen/navigation/vibration.py, strapdown.py and
-# paper/evaluation.py as they were before the compiled remainders and corrections (the helpers that
-# have not changed since are imported) ---------------------------------------------------------------
+# --- Fig. 9 ---------------------------------------------------------------------------------------------
 
-from fixturegen import earth  # noqa: E402
-from fixturegen.attitude import (coning_corrected_rotation_vectors, cross_rows,  # noqa: E402
-                                 sculling_corrected_velocity_increments)
-from fixturegen.calibration.simulate import G0  # noqa: E402
-from fixturegen.navigation.strapdown import NavigationResult, _increments  # noqa: E402
-from fixturegen.navigation.vibration import VibrationRecord, _coefficients, _multisine, imu_increments  # noqa: E402
-from fixturegen.paper.evaluation import NavigationRun, navigation_errors  # noqa: E402
+PAPER_BEFORE = "7c21eee"  # the last commit before the compiled remainders and corrections
 
 
-def baseline_cross(a, b):
-    a, b = np.asarray(a), np.asarray(b)
-    if a.ndim == 2 and a.shape == b.shape and a.shape[1] == 3:
-        return cross_rows(a, b)
-    return np.cross(a, b)
+def baseline_fig9():
+    """(vibration_motion, navigate_with_coefficients) of commit PAPER_BEFORE: its vibration.py and
+    strapdown.py loaded from git (timing.module_at), and its navigate_with_coefficients, which
+    calibrated with ImuModel.apply and made the raw increments on every call, written with them."""
+    from fixturegen.paper.evaluation import NavigationRun, navigation_errors
 
+    vibration = module_at(PAPER_BEFORE, "fixturegen/navigation/vibration.py")
+    strapdown = module_at(PAPER_BEFORE, "fixturegen/navigation/strapdown.py")
 
-def baseline_rotation_minus_identity_times(theta, vectors):
-    s1, s2, _ = _coefficients(np.linalg.norm(theta, axis=-1))
-    cross = baseline_cross(theta, vectors)
-    return -s1[:, None] * cross + s2[:, None] * baseline_cross(theta, cross)
+    def navigate_with_coefficients(record, truth, imu_seed, coefficients):
+        dtheta_raw, dv_raw = vibration.imu_increments(record, truth, imu_seed)
+        run = NavigationRun(record, imu_seed)
+        for label, model in coefficients.items():
+            dtheta, dv = vibration.corrected_increments(model, dtheta_raw, dv_raw, record.dt)
+            result = strapdown.navigate(record.initial_state(), dtheta, dv, record.dt, increments=True,
+                                        gravity=record.gravity)
+            run.errors[label] = navigation_errors(result, record, label)
+        return run
 
-
-def baseline_body_rate_from_rotation_vector(theta, theta_dot):
-    _, s2, s3 = _coefficients(np.linalg.norm(theta, axis=-1))
-    cross = baseline_cross(theta, theta_dot)
-    return theta_dot - s2[..., None] * cross + s3[..., None] * baseline_cross(theta, cross)
-
-
-def baseline_vibration_motion(spectrum, duration_s, sample_rate_hz, c_n_rest, lat, lon, height, gravity, seed):
-    n = int(round(duration_s * sample_rate_hz))
-    dt = 1.0 / sample_rate_hz
-    duration = n * dt
-    rng = np.random.default_rng(seed)
-    fine = 2 * n
-    acc_coeff = _multisine(rng, spectrum.accel_psd_g2_hz * G0**2, spectrum.accel_band_hz, duration, fine)
-    rate_coeff = _multisine(rng, spectrum.angular_psd_rad2_s2_hz, spectrum.angular_band_hz, duration, fine)
-    omega = 2.0 * math.pi * np.arange(fine // 2 + 1) / duration
-    inv = np.zeros_like(omega)
-    inv[1:] = 1.0 / omega[1:]
-
-    def series(coefficients, power):
-        values = np.fft.irfft(coefficients * (-1j * inv) ** power, n=fine, axis=1).T
-        return np.vstack([values, values[:1]])
-
-    a_n, v_n, r_n = series(acc_coeff, 0), series(acc_coeff, 1), series(acc_coeff, 2)
-    theta_dot, theta = series(rate_coeff, 0), series(rate_coeff, 1)
-    c_n_rest = np.asarray(c_n_rest, dtype=float)
-    g_n = np.array([0.0, 0.0, gravity])
-    w_ie_n = earth.earth_rate_ned(lat)
-    coriolis_n = 2.0 * cross_rows(np.broadcast_to(w_ie_n, v_n.shape), v_n)
-    f_rest = (a_n - g_n + coriolis_n) @ c_n_rest.T
-    w_ie_rest = c_n_rest @ w_ie_n
-    f_extra = baseline_rotation_minus_identity_times(theta, f_rest)
-    w_extra = (baseline_body_rate_from_rotation_vector(theta, theta_dot) - theta_dot
-               + baseline_rotation_minus_identity_times(theta, np.broadcast_to(w_ie_rest, theta.shape)))
-    f_body = f_rest + f_extra
-
-    def simpson(values):
-        return (values[0:-1:2] + 4.0 * values[1::2] + values[2::2]) * (dt / 6.0)
-
-    epochs = slice(0, None, 2)
-    v_rest = v_n[epochs] @ c_n_rest.T
-    coriolis = simpson(coriolis_n @ c_n_rest.T)
-    dv = (np.diff(v_rest, axis=0) - np.tile(c_n_rest @ g_n, (n, 1)) * dt + coriolis + simpson(f_extra))
-    dtheta = np.diff(theta[epochs], axis=0) + w_ie_rest * dt + simpson(w_extra)
-    return VibrationRecord(dt=dt, dtheta=dtheta, dv=dv, f_squared=simpson(f_body * f_body),
-                           position_ned=r_n[epochs], velocity_ned=v_n[epochs], theta=theta[epochs],
-                           c_n_rest=c_n_rest, lat=float(lat), lon=float(lon), height=float(height),
-                           gravity=float(gravity), spectrum=spectrum, seed=int(seed))
-
-
-def baseline_quaternion_steps(phi):
-    angle = np.linalg.norm(phi, axis=1)
-    scalar = -2.0 * np.sin(0.25 * angle) ** 2
-    return np.column_stack([scalar, (0.5 * np.sinc(angle / (2.0 * np.pi)))[:, None] * phi])
-
-
-def baseline_navigate(initial, gyro, accel, dt, *, increments=False, hold_height=True, coning=True,
-                      sculling=True, gravity=None):
-    dtheta, dv = _increments(gyro, accel, dt, increments)
-    phi = coning_corrected_rotation_vectors(dtheta, coning)
-    dv_body = sculling_corrected_velocity_increments(dtheta, dv, sculling)
-    body_steps = baseline_quaternion_steps(phi)
-    lat0, lon0, h0 = float(initial.lat), float(initial.lon), float(initial.height)
-    dlat = dlon = dh = 0.0
-    vn, ve, vd = (float(x) for x in initial.v_ned)
-    if hold_height:
-        vd = 0.0
-    q0, q1, q2, q3 = (float(x) for x in initial.quaternion())
-    anomaly = 0.0 if gravity is None else float(gravity) - float(earth.normal_gravity(lat0, h0))
-    table = navigation_loop.integrate(np.ascontiguousarray(body_steps), np.ascontiguousarray(dv_body),
-                                      np.ascontiguousarray(dv), np.array([lat0, h0]),
-                                      np.array([dlat, dlon, dh, vn, ve, vd, q0, q1, q2, q3]), float(dt),
-                                      bool(hold_height), anomaly)
-    return NavigationResult(time=np.arange(len(table)) * dt, start=(lat0, lon0, h0),
-                            delta_lat=table[:, 0], delta_lon=table[:, 1], delta_height=table[:, 2],
-                            v_ned=table[:, 3:6], quaternion=table[:, 6:10])
-
-
-def baseline_navigate_with_coefficients(record, truth, imu_seed, coefficients, initial=None):
-    dtheta_raw, dv_raw = imu_increments(record, truth, imu_seed)
-    run = NavigationRun(record, imu_seed)
-    for label, model in coefficients.items():
-        f, w = model.apply(np.asarray(dv_raw) / record.dt, np.asarray(dtheta_raw) / record.dt)
-        dtheta, dv = w * record.dt, f * record.dt
-        result = baseline_navigate((initial or {}).get(label) or record.initial_state(), dtheta, dv, record.dt,
-                                   increments=True, gravity=record.gravity)
-        run.errors[label] = navigation_errors(result, record, label)
-    return run
+    return vibration.vibration_motion, navigate_with_coefficients
 
 
 def paper_navigation(repeat: int) -> None:
@@ -224,7 +136,7 @@ def paper_navigation(repeat: int) -> None:
     from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
     from fixturegen.calibration.simulate import load_truth, true_reference_models
     from fixturegen.model.plan import load_plan
-    from fixturegen.navigation.vibration import STATIC, vibration_motion
+    from fixturegen.navigation.vibration import STATIC, imu_increments, vibration_motion
     from fixturegen.paper.evaluation import navigate_with_coefficients
     from fixturegen.paper.run import NAV_INDEX, NAV_TILT, SIZES, SPECTRUM
 
@@ -253,13 +165,15 @@ def paper_navigation(repeat: int) -> None:
                 navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets, raw=raw),
                 navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets, raw=raw)]
 
+    baseline_motion, baseline_navigate_with_coefficients = baseline_fig9()
+
     def baseline_navigations(records):
         return [baseline_navigate_with_coefficients(records["static"], truth, 21, static_sets),
                 baseline_navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets),
                 baseline_navigate_with_coefficients(records["vibration"], truth, 22, vibrated_sets)]
 
     implementations = {"new": (vibration_motion, navigations),
-                       "baseline": (baseline_vibration_motion, baseline_navigations)}
+                       "baseline": (baseline_motion, baseline_navigations)}
     outputs = {}
     for name, (motion, navigation) in implementations.items():  # untimed: numba cache loads, imports
         records = records_of(motion)
