@@ -113,10 +113,28 @@ def _rel(path: Path) -> str:
         return str(path)
 
 
-def _plan(path: Path, quick: bool):
-    plan = load_plan(path)
-    sizes = SIZES[quick]
-    return shortened_plan(plan, sizes["static_s"], sizes["rate_deg_s"]) if quick else plan
+class _Plans:
+    """The run's plans, each file loaded once: Table 1, Table 2 and Fig. 9 share them (a plan is not
+    changed by its users, and its derivations are cached on it, so sharing also derives each once)."""
+
+    def __init__(self, quick: bool):
+        self.quick = quick
+        self._full: dict[Path, object] = {}
+        self._evaluated: dict[Path, object] = {}
+
+    def full(self, path: Path):
+        """The plan as the file gives it."""
+        if path not in self._full:
+            self._full[path] = load_plan(path)
+        return self._full[path]
+
+    def evaluated(self, path: Path):
+        """The plan the evaluation runs: the file's, shortened in quick runs (evaluation.shortened_plan)."""
+        if path not in self._evaluated:
+            sizes = SIZES[self.quick]
+            plan = self.full(path)
+            self._evaluated[path] = shortened_plan(plan, sizes["static_s"], sizes["rate_deg_s"]) if self.quick else plan
+        return self._evaluated[path]
 
 
 class _Steps:
@@ -136,14 +154,15 @@ class _Steps:
         self.bar.close()
 
 
-def table1_variants(quick: bool, seeds: list[int], steps=None) -> tuple[list[dict], dict]:
+def table1_variants(quick: bool, seeds: list[int], steps=None, plans: _Plans | None = None) -> tuple[list[dict], dict]:
     """Every (reading, plan, model): MAE with and without compensation per seed and the coefficient
     change. Also returns the first seed's full-K pair of the fixture reading on standard_flat (the gauge)."""
+    plans = plans or _Plans(quick)
     variants, gauge_pairs = [], {}
     for reading, spec in READINGS.items():
         truth = load_truth(spec["truth"])
         for plan_name, path in TABLE1_PLANS.items():
-            plan = _plan(path, quick)
+            plan = plans.evaluated(path)
             if reading == "fixture_alpha":
                 compensated, original = reference_models(plan, "measured"), reference_models(plan, "zero")
             else:
@@ -231,7 +250,8 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
     quick, seed, sizes = res.quick, res.seed, res.sizes
     # Fig. 6: the correction matrix of special45 along each deviation.
     special_path, flat_path = FIXTURES / "plans" / "paper_special45.yaml", TABLE1_PLANS["standard_flat"]
-    special_full = load_plan(special_path)
+    plans = _Plans(quick)
+    special_full = plans.full(special_path)
     fd = derive_mounting(special_full).fixture
     res.fig6 = {"sweeps": [sweep(fd, s, -1.0 * DEG, 1.0 * DEG, sizes["steps"]) for s in fd.deviation_symbols],
                 "measured": matrix_metrics(correction_rotation(special_full)),
@@ -242,9 +262,9 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
     steps("Fig. 6, Fig. 8")
 
     # Table 1: both readings of the 2 deg deviation, both plans, every error model, several seeds.
-    variants, gauge_pairs = table1_variants(quick, table1_seeds, steps)
+    variants, gauge_pairs = table1_variants(quick, table1_seeds, steps, plans)
     pair = gauge_pairs["fixture_alpha", "standard_flat"]
-    c_bx = correction_rotation(load_plan(flat_path))
+    c_bx = correction_rotation(plans.full(flat_path))
     phi = -vee(c_bx)  # C_B^X = I - [phi x]
     k_comp, k_unc = pair.compensated.imu_model().gyroscope.K, pair.uncompensated.imu_model().gyroscope.K
     predicted_k = (np.eye(3) + k_comp) @ c_bx - np.eye(3)  # the gauge: K_unc = (I + K) C_B^X - I
@@ -264,7 +284,7 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
     # points body z East (from the station's measured azimuth and alpha), tilt 0.
     flat_truth = load_truth(READINGS["fixture_alpha"]["truth"])
     seeds = [seed + 10 + k for k in range(3)]
-    flat_full = load_plan(flat_path)
+    flat_full = plans.full(flat_path)
     align_index = axis_toward_index(reference_models(flat_full)["default"], ALIGN_TILT, EAST_AXIS)
     alignments = table2_alignments(flat_full, flat_truth, pair.compensated.imu_model(), seeds, ALIGN_TILT,
                                    align_index, sizes["align_s"], AZIMUTH_ERROR)
@@ -285,7 +305,7 @@ def _compute(res: PaperResults, paper_cmd: str, table1_seeds: list[int], steps) 
     # Fig. 9: special45, paper plan, a truth with K2; navigation at rest and under random vibration.
     special_truth_path = FIXTURES / "truth" / "paper_special45_k2.yaml"
     special_truth = load_truth(special_truth_path)
-    special = _plan(special_path, quick)
+    special = plans.evaluated(special_path)
     models9 = {"with K2": FIG9_MODEL, "without K2": EVALUATION_MODEL}
     pairs9 = calibrate_models(special, simulate(special, special_truth, seed + 1, progress=False), models9,
                               reference_models(special, "measured"), reference_models(special, "zero"))
