@@ -52,6 +52,24 @@ def atomic_write_all(writers: Mapping[Path, object]) -> None:
         raise
 
 
+def write_files_as_one(texts: Mapping[Path, str]) -> None:
+    """Write new text files (path -> text, UTF-8) as one set into existing folders (atomic_write_all):
+    the folders they need are made, and removed again when anything fails, so an error leaves nothing."""
+    made: list[Path] = []
+    try:
+        for path in texts:
+            missing = [p for p in reversed(Path(path).parents) if not p.exists()]
+            for folder in missing:
+                folder.mkdir()
+                made.append(folder)
+        atomic_write_all({Path(path): (lambda temporary, text=text: Path(temporary).write_text(text, encoding="utf-8"))
+                          for path, text in texts.items()})
+    except BaseException:
+        for folder in reversed(made):
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
+
+
 def check_folder_name(folder: Path, option: str = "--out") -> None:
     """An exit-2 error (not FileExistsError later) when `folder` or a parent of it is a file."""
     folder = Path(folder)

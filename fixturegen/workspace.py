@@ -11,6 +11,7 @@ relative to the folder that holds it; paths on the command line stay relative to
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from dataclasses import dataclass
@@ -150,23 +151,25 @@ def example_files(example: str) -> list[str]:
 
 
 def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
-    """Write a new workspace into `target` (absent or an empty folder): fixturegen.toml, the example
-    files under fixtures/, a README on what to edit first and a CI example. Returns the files written.
+    """Write a workspace into `target`: fixturegen.toml, the example files under fixtures/, a README on
+    what to edit first and a CI example. Returns the files written.
 
-    Written through atomic.replace_folder (a private temporary folder, renamed into place): an error
-    leaves nothing."""
+    `target` is a new folder, or an existing one (the engineer's repository, `.` included) that holds
+    none of these files: init never overwrites, and refuses naming the files that are in the way. A new
+    folder is filled privately and renamed into place (atomic.replace_folder); into an existing one the
+    files are written as one set (atomic.write_files_as_one). An error leaves nothing behind."""
     import jinja2
 
     from . import __version__, resources
-    from .atomic import replace_folder
+    from .atomic import replace_folder, write_files_as_one
 
     target = Path(target)
     if example not in EXAMPLE_CHOICES:
         raise FixtureError(Location("--example"), f"unknown example {example!r}",
                            f"valid: {', '.join(EXAMPLE_CHOICES)}")
-    if target.exists() and (not target.is_dir() or any(target.iterdir())):
-        raise FixtureError(Location(str(target)), "exists and is not an empty folder; fixturegen init writes "
-                           "only into a new or empty folder", "give a new folder name")
+    if target.exists() and not target.is_dir():
+        raise FixtureError(Location(str(target)), "is a file; fixturegen init writes into a folder",
+                           "give a new folder name, or an existing folder")
     files = {"fixturegen.toml": TEMPLATE}
     for relative in example_files(example):
         files[f"fixtures/{relative}"] = (resources.examples_dir() / relative).read_text(encoding="utf-8")
@@ -184,5 +187,15 @@ def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
             path.write_text(text, encoding="utf-8")
         (folder / "ci" / "fixturegen-check.sh").chmod(0o755)
 
-    replace_folder(target, fill, option="DIR")
-    return [target / relative for relative in sorted(files)]
+    if not target.exists():
+        replace_folder(target, fill, option="DIR")
+        return [target / relative for relative in sorted(files)]
+    in_the_way = sorted(relative for relative in files if os.path.lexists(target / relative))
+    if in_the_way:
+        shown = ", ".join(in_the_way[:5]) + (f", ... ({len(in_the_way)} files)" if len(in_the_way) > 5 else "")
+        raise FixtureError(Location(str(target)), f"already holds {shown}; fixturegen init does not overwrite",
+                           "move them away first, or give a new folder name")
+    written = [target / relative for relative in sorted(files)]
+    write_files_as_one({path: files[path.relative_to(target).as_posix()] for path in written})
+    (target / "ci" / "fixturegen-check.sh").chmod(0o755)
+    return written

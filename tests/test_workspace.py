@@ -50,15 +50,54 @@ def test_init_writes_the_example_layout_a_readme_and_ci(tmp_path, capsys):
     assert "fixturegen check" in (tmp_path / "ws" / ".github" / "workflows" / "fixturegen.yml").read_text()
 
 
-def test_init_refuses_a_non_empty_folder_and_writes_nothing(tmp_path, capsys):
-    (tmp_path / "ws").mkdir()
-    (tmp_path / "ws" / "notes.txt").write_text("mine")
-    status, _, err = run(capsys, "init", tmp_path / "ws")
+def test_init_into_an_existing_repository_keeps_what_is_there(tmp_path, capsys, monkeypatch):
+    # The engineer's own repository, initialised in place: `fixturegen init .` (renaming "." cannot work).
+    repo = tmp_path / "repo"
+    (repo / ".git").mkdir(parents=True)
+    (repo / "notes.txt").write_text("mine")
+    monkeypatch.chdir(repo)
+    status, out, _ = run(capsys, "init", ".", "--example", "flat")
+    assert status == 0
+    assert out.strip() == ("wrote a fixturegen workspace to . (12 files); next: read README.md, edit fixtures/, "
+                           "then `fixturegen verify`")
+    assert (repo / "notes.txt").read_text() == "mine" and (repo / ".git").is_dir()
+    assert (repo / "fixtures" / "stations" / "flat.yaml").read_bytes() == (ROOT / "fixtures" / "stations" / "flat.yaml").read_bytes()
+    assert os.access(repo / "ci" / "fixturegen-check.sh", os.X_OK)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["repo"]  # no staging folder beside it
+    assert run(capsys, "verify", "--points", "10")[0] == 0  # a workspace commands find
+
+
+def test_init_refuses_to_overwrite_and_writes_nothing(tmp_path, capsys):
+    (tmp_path / "ws" / "fixtures").mkdir(parents=True)
+    (tmp_path / "ws" / "README.md").write_text("mine")
+    status, _, err = run(capsys, "init", tmp_path / "ws", "--example", "flat")
     assert status == 2
-    assert err.strip() == (f"fixturegen: {tmp_path / 'ws'}: exists and is not an empty folder; fixturegen init "
-                           "writes only into a new or empty folder; give a new folder name")
-    assert [p.name for p in (tmp_path / "ws").iterdir()] == ["notes.txt"]
-    assert [p.name for p in tmp_path.iterdir()] == ["ws"]  # no staging folder left behind
+    assert err.strip() == (f"fixturegen: {tmp_path / 'ws'}: already holds README.md; fixturegen init does not "
+                           "overwrite; move them away first, or give a new folder name")
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == ["ws", "ws/README.md", "ws/fixtures"]
+    assert (tmp_path / "ws" / "README.md").read_text() == "mine"
+
+
+def test_init_into_an_existing_folder_leaves_nothing_when_a_write_fails(tmp_path, capsys, monkeypatch):
+    import fixturegen.atomic as atomic
+
+    (tmp_path / "ws").mkdir()
+    written = []
+    real = atomic.atomic_write_all
+
+    def failing(writers):
+        def fail(temporary):
+            raise OSError(28, "No space left on device")
+        paths = list(writers)
+        written.extend(paths)
+        return real({**writers, paths[-1]: fail})
+
+    monkeypatch.setattr(atomic, "atomic_write_all", failing)
+    status, _, err = run(capsys, "init", tmp_path / "ws", "--example", "flat")
+    assert status == 2 and written
+    assert err.strip() == ("fixturegen: No space left on device; check the free space and permissions of the "
+                           "folders it reads and writes")
+    assert list((tmp_path / "ws").iterdir()) == []  # neither files nor the folders made for them
 
 
 def test_every_example_file_belongs_to_an_example():

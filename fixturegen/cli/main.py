@@ -232,8 +232,9 @@ def cmd_init(args) -> int:
     from ..workspace import init_workspace
 
     written = init_workspace(args.dir, args.example)
-    print(f"wrote a fixturegen workspace to {args.dir} ({len(written)} files); next: cd {args.dir}, "
-          "read README.md, edit fixtures/, then `fixturegen verify`")
+    here = Path(args.dir).resolve() == Path.cwd().resolve()
+    print(f"wrote a fixturegen workspace to {args.dir} ({len(written)} files); next: "
+          f"{'' if here else f'cd {args.dir}, '}read README.md, edit fixtures/, then `fixturegen verify`")
     return EXIT_OK
 
 
@@ -279,7 +280,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("init", help="write a new workspace: fixturegen.toml, example fixtures, README, CI example")
-    p.add_argument("dir", type=Path, metavar="DIR", help="a new or empty folder")
+    p.add_argument("dir", type=Path, metavar="DIR",
+                   help="a new folder, or an existing one (e.g. your repository, .) without these files")
     p.add_argument("--example", choices=EXAMPLE_CHOICES, default="all",
                    help="which shipped example station(s) to start from (default all)")
     p.set_defaults(func=cmd_init)
@@ -398,6 +400,11 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAIL
     except UnplacedInputError as error:
         print(f"fixturegen: {current_input() or args.command}: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:  # the system refused (disk full, read-only file system, permissions): not a bug
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"fixturegen: {where}{error.strerror or error}; check the free space and permissions of the folders "
+              "it reads and writes", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as error:  # noqa: BLE001  (last resort: one line, not a traceback)
         if args.debug:
