@@ -131,6 +131,21 @@ def _private_folder(target: Path, role: str) -> tuple[Path, int]:
     return folder, _claim(folder)
 
 
+def refuse_foreign_files(target: str | Path, only: Iterable[str], option: str = "--out") -> None:
+    """An exit-2 error when the folder `target` holds anything but the names in `only` (what a command
+    writes there): replace_folder swaps the whole folder, and a user's own files must not go with it.
+    Commands that compute for long call it first, so that the refusal comes at once."""
+    target = Path(target)
+    if not target.is_dir():
+        return
+    foreign = sorted(p.name for p in target.iterdir() if p.name not in set(only))
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise FixtureError(Location(option), f"{target} holds files this command did not write: {shown}",
+                           f"give a new or empty folder for {option}, or the folder of an earlier run "
+                           "(it is replaced as a whole)")
+
+
 def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Iterable[str] | None = None,
                    option: str = "--out") -> object:
     """Fill a new folder by `fill(folder)` and put it in the place of `target`, as one set.
@@ -147,13 +162,8 @@ def replace_folder(target: str | Path, fill: Callable[[Path], object], only: Ite
         raise FixtureError(Location(option), f"{target} is a file, not a folder",
                            f"give a folder for {option} (it is created if missing)")
     remove_leftovers(target)
-    if only is not None and target.is_dir():
-        foreign = sorted(p.name for p in target.iterdir() if p.name not in set(only))
-        if foreign:
-            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-            raise FixtureError(Location(option), f"{target} holds files this command did not write: {shown}",
-                               f"give a new or empty folder for {option}, or the folder of an earlier run "
-                               "(it is replaced as a whole)")
+    if only is not None:
+        refuse_foreign_files(target, only, option)
     new, new_lock = _private_folder(target, NEW)
     old = old_lock = None
     try:

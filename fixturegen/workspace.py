@@ -150,12 +150,17 @@ def example_files(example: str) -> list[str]:
     return sorted({path for name in names for path in EXAMPLES[name]})
 
 
+#: The workspace guide's name in a folder that has a README.md of its own.
+GUIDE_BESIDE_README = "FIXTUREGEN.md"
+
+
 def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
     """Write a workspace into `target`: fixturegen.toml, the example files under fixtures/, a README on
     what to edit first and a CI example. Returns the files written.
 
     `target` is a new folder, or an existing one (the engineer's repository, `.` included) that holds
-    none of these files: init never overwrites, and refuses naming the files that are in the way. A new
+    none of these files: init never overwrites, and refuses naming the files that are in the way; a
+    README.md of the folder's own is kept, and the guide written as GUIDE_BESIDE_README instead. A new
     folder is filled privately and renamed into place (atomic.replace_folder); into an existing one the
     files are written as one set (atomic.write_files_as_one). An error leaves nothing behind."""
     import jinja2
@@ -190,6 +195,8 @@ def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
     if not target.exists():
         replace_folder(target, fill, option="DIR")
         return [target / relative for relative in sorted(files)]
+    if os.path.lexists(target / "README.md"):  # a repository's own README stays; the guide goes beside it
+        files[GUIDE_BESIDE_README] = files.pop("README.md")
     in_the_way = sorted(relative for relative in files if os.path.lexists(target / relative))
     if in_the_way:
         shown = ", ".join(in_the_way[:5]) + (f", ... ({len(in_the_way)} files)" if len(in_the_way) > 5 else "")

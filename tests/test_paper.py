@@ -216,13 +216,27 @@ def test_failed_write_leaves_nothing(results, tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_rewrite_replaces_an_existing_report(results, tmp_path):
+def test_rewrite_replaces_an_earlier_report(results, tmp_path):
     out = tmp_path / "report"
     out.mkdir()
-    (out / "stale.txt").write_text("old")
+    (out / "report.md").write_text("old")
+    (out / "fig8.png").write_text("old")
     paper.write(results, out)
-    assert not (out / "stale.txt").exists() and (out / "report.md").exists()
+    assert (out / "report.md").read_text().startswith("#") and (out / "fig8.png").read_bytes()[:4] == b"\x89PNG"
     assert [p.name for p in tmp_path.iterdir()] == ["report"]
+
+
+def test_a_folder_with_the_users_own_files_is_refused_before_the_run(run_cli, tmp_path, monkeypatch):
+    # The whole folder is swapped for the new one: a user's files in it would go with it.
+    out = tmp_path / "results"
+    (out / "sub").mkdir(parents=True)
+    (out / "thesis.tex").write_text("mine")
+    monkeypatch.setattr(paper, "compute", lambda *args, **kwargs: pytest.fail("computed before refusing"))
+    status, _, err = run_cli("paper", "--quick", "--out", out)
+    assert status == 2
+    assert err.strip() == (f"fixturegen: --out: {out} holds files this command did not write: sub, thesis.tex; give a "
+                           "new or empty folder for --out, or the folder of an earlier run (it is replaced as a whole)")
+    assert sorted(p.name for p in out.iterdir()) == ["sub", "thesis.tex"] and (out / "thesis.tex").read_text() == "mine"
 
 
 #: Each figure's size in pixels: its inches (run.py, metrics_report.py) at 120 dpi, as report.md shows them.

@@ -67,15 +67,25 @@ def test_init_into_an_existing_repository_keeps_what_is_there(tmp_path, capsys, 
     assert run(capsys, "verify", "--points", "10")[0] == 0  # a workspace commands find
 
 
+def test_init_keeps_a_repositorys_readme_and_writes_its_guide_beside_it(tmp_path, capsys):
+    (tmp_path / "ws").mkdir()
+    (tmp_path / "ws" / "README.md").write_text("# My firmware\n")
+    status, out, _ = run(capsys, "init", tmp_path / "ws", "--example", "flat")
+    assert status == 0 and f"cd {tmp_path / 'ws'}, read FIXTUREGEN.md, edit fixtures/" in out
+    assert (tmp_path / "ws" / "README.md").read_text() == "# My firmware\n"
+    assert "fixturegen verify" in (tmp_path / "ws" / "FIXTUREGEN.md").read_text()
+
+
 def test_init_refuses_to_overwrite_and_writes_nothing(tmp_path, capsys):
     (tmp_path / "ws" / "fixtures").mkdir(parents=True)
-    (tmp_path / "ws" / "README.md").write_text("mine")
+    (tmp_path / "ws" / "fixturegen.toml").write_text("mine")
     status, _, err = run(capsys, "init", tmp_path / "ws", "--example", "flat")
     assert status == 2
-    assert err.strip() == (f"fixturegen: {tmp_path / 'ws'}: already holds README.md; fixturegen init does not "
+    assert err.strip() == (f"fixturegen: {tmp_path / 'ws'}: already holds fixturegen.toml; fixturegen init does not "
                            "overwrite; move them away first, or give a new folder name")
-    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == ["ws", "ws/README.md", "ws/fixtures"]
-    assert (tmp_path / "ws" / "README.md").read_text() == "mine"
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == ["ws", "ws/fixturegen.toml",
+                                                                                        "ws/fixtures"]
+    assert (tmp_path / "ws" / "fixturegen.toml").read_text() == "mine"
 
 
 def test_init_into_an_existing_folder_leaves_nothing_when_a_write_fails(tmp_path, capsys, monkeypatch):
@@ -233,6 +243,18 @@ def test_apply_command_keeps_the_columns_and_formats(tmp_path, capsys, small_pla
     status, _, err = run(capsys, "apply", tmp_path / "bad.json", tmp_path / "sim" / "recording.npz", "--out",
                          tmp_path / "x.npz")
     assert status == 2 and str(tmp_path / "bad.json") in err and not (tmp_path / "x.npz").exists()
+    raw = (tmp_path / "sim" / "recording.npz").read_bytes()
+    for named in (tmp_path / "sim" / "recording.npz", tmp_path / "sim" / ".." / "sim" / "recording.npz"):
+        status, _, err = run(capsys, "apply", tmp_path / "cal" / "calibration.json", tmp_path / "sim" / "recording.npz",
+                             "--out", named)
+        assert status == 2 and err.strip() == (f"fixturegen: --out: {named} is the input recording; give a new file "
+                                               "name for the calibrated outputs (e.g. recording_calibrated.npz)")
+    assert (tmp_path / "sim" / "recording.npz").read_bytes() == raw
+    (tmp_path / "afile").write_text("")
+    status, _, err = run(capsys, "apply", tmp_path / "cal" / "calibration.json", tmp_path / "sim" / "recording.npz",
+                         "--out", tmp_path / "afile" / "x.npz")
+    assert status == 2 and err.strip() == (f"fixturegen: --out: {tmp_path / 'afile'} is a file, not a folder; give the "
+                                           "output file a path in folders (missing ones are created)")
 
 
 # --- calibration.json -----------------------------------------------------------------------------

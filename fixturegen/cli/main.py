@@ -229,12 +229,13 @@ def cmd_check(args) -> int:
 
 
 def cmd_init(args) -> int:
-    from ..workspace import init_workspace
+    from ..workspace import GUIDE_BESIDE_README, init_workspace
 
     written = init_workspace(args.dir, args.example)
     here = Path(args.dir).resolve() == Path.cwd().resolve()
+    guide = next(p.name for p in written if p.name in ("README.md", GUIDE_BESIDE_README))
     print(f"wrote a fixturegen workspace to {args.dir} ({len(written)} files); next: "
-          f"{'' if here else f'cd {args.dir}, '}read README.md, edit fixtures/, then `fixturegen verify`")
+          f"{'' if here else f'cd {args.dir}, '}read {guide}, edit fixtures/, then `fixturegen verify`")
     return EXIT_OK
 
 

@@ -23,7 +23,7 @@ from ..calibration.imu_model import DEG_PER_HOUR, G0, MICRO_G, PPM
 from ..calibration.segments import reference_models
 from ..calibration.simulate import Simulator, load_truth, simulate, true_reference_models
 from ..derivation.derive import derive_mounting
-from ..atomic import replace_folder
+from ..atomic import check_folder_name, refuse_foreign_files, replace_folder
 from ..figures import Margins, new_figure, save_png
 from ..derivation.metrics import matrix_metrics, vee
 from ..derivation.metrics_report import plot_sweeps, sweep
@@ -935,8 +935,13 @@ def _fig9_lines(f9: dict) -> list[str]:
     return lines
 
 
+#: What `write` puts into its folder: a folder holding anything else is refused (atomic.refuse_foreign_files).
+OUTPUT_FILES = ("fig6.png", "fig8.png", "fig9.png", "fig9_static.png", "fig9_velocity.png", "report.md", "results.json")
+
+
 def write(res: PaperResults, out: str | Path) -> list[Path]:
-    """Write report.md, results.json and the figures into `out`, atomically (temporary folder, then rename)."""
+    """Write report.md, results.json and the figures into `out`, atomically (temporary folder, then rename).
+    `out` is new, empty, or the folder of an earlier run (OUTPUT_FILES): anything else in it is refused."""
     out = Path(out)
 
     def fill(tmp: Path) -> None:
@@ -952,13 +957,15 @@ def write(res: PaperResults, out: str | Path) -> list[Path]:
         (tmp / "results.json").write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
         (tmp / "report.md").write_text(report_text(doc) + "\n")
 
-    replace_folder(out, fill)
+    replace_folder(out, fill, only=OUTPUT_FILES)
     return sorted(out.iterdir())
 
 
 def run(out: str | Path, quick: bool = False, seed: int = 1, progress: bool | None = None) -> list[Path]:
+    check_folder_name(Path(out))  # before the long computation: a refusal comes at once
+    refuse_foreign_files(out, OUTPUT_FILES)
     return write(compute(quick, seed, progress), out)
 
 
 __all__ = ["compute", "write", "run", "document", "PaperResults", "report_text", "table1_variants", "SIZES",
-           "SPECTRUM", "TABLE1_MODELS", "TABLE1_PLANS", "READINGS", "SCHEMA_ID"]
+           "SPECTRUM", "TABLE1_MODELS", "TABLE1_PLANS", "READINGS", "SCHEMA_ID", "OUTPUT_FILES"]
