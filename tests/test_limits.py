@@ -283,6 +283,8 @@ def test_allow_missing_tests_lists_them(run_cli, tmp_path, recording):
                                "--allow-missing-tests")
     assert status == 0, err
     assert "test 22 of plan 'standard_flat' is not in the recording; calibrating without it" in err
+    assert ("**Note:** test 22 of the plan is not in the recording; calibrated without it (--allow-missing-tests)"
+            in (tmp_path / "out" / "report.md").read_text().splitlines())
     assert {r["test_id"] for r in json.loads((tmp_path / "out" / "calibration.json").read_text())["residuals"]} \
         == set(range(1, 22))
 

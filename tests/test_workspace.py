@@ -328,3 +328,20 @@ def test_a_fixture_without_deviations_works_end_to_end(workspace, capsys):
     errors = [np.linalg.norm([applied[f"acc_{a}"][applied["test_id"] == test].mean() for a in "xyz"]) - g
               for test in range(1, 13)]  # the plan's first twelve tests are static
     assert abs(np.mean(errors)) < 5 * 9.80665e-6  # noise of one 60 s mean is ~7 micro-g; this averages 12
+
+
+def test_calibrate_says_which_rows_and_tests_reading_left_out(tmp_path, capsys, small_plan_path, noise_free_truth):
+    assert run(capsys, "simulate", small_plan_path, "--truth", noise_free_truth(), "--out", tmp_path / "sim",
+               "--seed", "1", "--csv")[0] == 0
+    lines = (tmp_path / "sim" / "recording.csv").read_text().split("\n")
+    header = lines[0].split(",")
+    row = lines[6].split(",")  # line 7 of the file: the row an editor shows, as the note names it
+    row[header.index("gyr_x")] = "nan"
+    lines[6] = ",".join(row)
+    (tmp_path / "nan.csv").write_text("\n".join(lines))
+    test_id = int(float(row[header.index("test_id")]))
+    status, _, err = run(capsys, "calibrate", small_plan_path, tmp_path / "nan.csv", "--out", tmp_path / "cal")
+    assert status == 0
+    said = f"test {test_id}: 1 row(s) excluded (not finite: gyr_x): rows 7"
+    assert f"fixturegen: {tmp_path / 'nan.csv'}: on reading, {said}" in err.splitlines()
+    assert f"**Note:** on reading, {said}" in (tmp_path / "cal" / "report.md").read_text().splitlines()

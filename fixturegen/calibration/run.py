@@ -118,6 +118,18 @@ OUTPUT_FILES = ("calibration.json", "report.md", "residuals_accelerometer.svg", 
                 "residuals_accelerometer.png", "residuals_gyroscope.png")
 
 
+def recording_notes(recording: Recording) -> tuple[str, ...]:
+    """What reading left out of the recording, one line each: rows excluded (non-finite values) and tests
+    of the plan that are missing (--allow-missing-tests). The report carries them; the CLI prints them."""
+    notes = tuple(f"on reading, {exclusion}" for exclusion in recording.exclusions)
+    if recording.missing_tests:
+        from .recording import missing_tests_note
+
+        them = "them" if len(recording.missing_tests) > 1 else "it"
+        notes += (f"{missing_tests_note(recording.missing_tests)}; calibrated without {them} (--allow-missing-tests)",)
+    return notes
+
+
 def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = None,
                   plots: str = "svg") -> tuple[Path, Path]:
     """calibration.json (validated against its schema, with provenance) and report.md with its plots
@@ -134,6 +146,7 @@ def write_outputs(run: CalibrationRun, out: str | Path, device_id: str | None = 
     notes = () if why is None else (
         f"{why}: the references leave out the earth rate (15.04 deg/h; its component along each gyro axis goes "
         "into that gyro's bias, and a gyro K cannot use it).",)
+    notes += recording_notes(run.recording)
 
     def fill(folder: Path) -> None:
         write_calibration_json(folder / "calibration.json", run.result, run.hashes, run.compensation, run.joint,

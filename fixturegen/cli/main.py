@@ -146,6 +146,8 @@ def cmd_calibrate(args) -> int:
         them = "them" if len(recording.missing_tests) > 1 else "it"
         print(f"fixturegen: {args.recording}: {missing_tests_note(recording.missing_tests, plan.name)}; "
               f"calibrating without {them} (--allow-missing-tests)", file=sys.stderr)
+    for exclusion in recording.exclusions:
+        print(f"fixturegen: {args.recording}: on reading, {exclusion}", file=sys.stderr)
     model = CalibrationModel.from_options(plan.model_options, {
         "accelerometer_K": args.accelerometer_K, "accelerometer_K2": args.K2 or None, "gyroscope_K": args.gyroscope_K,
         "gyroscope_G": "full" if args.G else args.G_form})
