@@ -4,6 +4,8 @@ nothing written. One test per case of issue 2."""
 import textwrap
 from pathlib import Path
 
+import pytest
+
 from conftest import FIXTURES
 
 FLAT = (FIXTURES / "fixtures" / "flat.yaml").read_text()
@@ -103,6 +105,14 @@ def test_deviation_with_non_numeric_value(run_cli, tmp_path):
                  "is not a number", "e.g. '0.268 deg'")
 
 
+@pytest.mark.parametrize("value,unit", [("-40 m", "m"), ("-40 arcsecs", "arcsecs")])
+def test_deviation_with_a_unit_that_is_not_an_angle(run_cli, tmp_path, value, unit):
+    text = FLAT.replace("    value: 2 deg", f"    value: {value}")
+    path = write(tmp_path, "f.yaml", text)
+    expect_error(run_cli, tmp_path, path, line_of(text, f"value: {value}"), 12, "deviations[0].value",
+                 f"'{value}' has the unit '{unit}', not an angle unit", "e.g. '0.268 deg'")
+
+
 def test_empty_chain(run_cli, tmp_path):
     text = TURNTABLE.split("chain:")[0] + "chain: []\n"
     path = write(tmp_path, "t.yaml", text)
@@ -170,3 +180,6 @@ def test_a_plan_given_to_verify(run_cli):
     assert status == 2 and out == ""
     assert "standard_flat.yaml:6:7: kind: a plan file is not a turntable, fixture or station" in err
     assert "give it to 'fixturegen simulate' or 'fixturegen calibrate'" in err
+    status, out, err = run_cli("verify", FIXTURES / "truth" / "paper_flat_azimuth.yaml")
+    assert status == 2 and "a truth file is not a turntable, fixture or station; give it to 'fixturegen simulate " \
+        "--truth'; verify its station file" in err

@@ -262,7 +262,7 @@ def import_log(log_path: str | Path, map_path: str | Path, out: str | Path) -> I
 
     log_path, map_path, out = Path(log_path), Path(map_path), Path(out)
     if out.suffix.lower() != ".npz":
-        raise FixtureError(Location("--out", field="out"), f"{out} is not an .npz file", "e.g. --out recording.npz")
+        raise FixtureError(Location("--out"), f"{out} is not an .npz file", "e.g. --out recording.npz")
     root = read_document(map_path, "columns")
     delimiter = DELIMITERS[root.data["delimiter"]] if "delimiter" in root.data else "guess"
     log = _Log(log_path, delimiter, bool(root.get("header", True)), int(root.get("skip_lines", 0)))

@@ -466,8 +466,8 @@ class Report:
         return all(r.holds for r in self.results)
 
     def text(self) -> str:
-        verdict = "all properties hold" if self.holds else \
-            f"{sum(not r.holds for r in self.results)} propert(y/ies) FAIL"
+        failed = sum(not r.holds for r in self.results)
+        verdict = "all properties hold" if self.holds else f"{failed} {'property' if failed == 1 else 'properties'} FAIL"
         return "\n".join([f"{self.path}: {verdict}", *(r.line() for r in self.results)])
 
 

@@ -383,7 +383,10 @@ def _numeric_angle(node: _Node, key: str | int, what: str) -> sp.Expr:
     if isinstance(text, str) and re.search(r"[A-Za-z_]", text):
         words = [w for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text) if w not in ANGLE_UNITS and w not in CONSTANTS]
         if words:
-            raise FixtureError(location, f"{what} {text!r} is not a number",
+            problem = (f"{what} {text!r} has the unit {words[0]!r}, not an angle unit" if len(words) == 1
+                       and re.fullmatch(r"\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*[A-Za-z_][A-Za-z_0-9/^]*\s*", text)
+                       else f"{what} {text!r} is not a number")
+            raise FixtureError(location, problem,
                                f"write a number with an angle unit ({valid_units('angle')}), e.g. '0.268 deg'")
     return parse_angle(text, {}, location)
 
@@ -637,8 +640,10 @@ def _load(path: Path, referenced_from: Location | None, stack: tuple[Path, ...])
     if kind not in KINDS:
         location = root.value_location("kind") if "kind" in data else root.here()
         if kind in ("plan", "truth"):  # real files, read by other commands
+            use = ("give it to 'fixturegen simulate' or 'fixturegen calibrate'" if kind == "plan"
+                   else "give it to 'fixturegen simulate --truth'")
             raise FixtureError(location, f"a {kind} file is not a turntable, fixture or station",
-                               "give it to 'fixturegen simulate' or 'fixturegen calibrate'; verify its station file")
+                               f"{use}; verify its station file")
         if "kind" not in data:  # no kind yet, so any key may be its typo
             raise _missing_keys(root, ["kind"], (), {"kind": f"valid kinds: {', '.join(KINDS)}"})
         raise FixtureError(location, f"unknown document kind {kind!r}" if kind else "missing key 'kind'",
