@@ -499,3 +499,24 @@ def test_an_explicit_yaml_tag_is_bad_input_where_it_stands(run_cli, tmp_path, ta
     line = text.splitlines().index(f"name: {tagged}flat") + 1
     shown = tagged.split()[0]
     assert f"f.yaml:{line}:7: YAML tag '{shown}' is not used in these files" in err
+
+
+def test_static_test_whose_encoders_read_another_position(run_cli, tmp_path, recording):
+    # Tests swapped, or the recording of another plan: the encoders show it (industrial.yaml records them).
+    from fixturegen.model.plan import load_plan
+
+    test = load_plan(STANDARD_FLAT).test(7)
+    assert test.type == "static"
+    columns = dict(recording)
+    rows = columns["test_id"] == 7
+    columns["tilt_rad"] = columns["tilt_rad"].copy()
+    columns["tilt_rad"][rows] += np.pi  # 180 deg away from the plan's position
+    err = calibrate_refused(run_cli, tmp_path, columns)
+    planned = np.degrees(test.tilt) % 360
+    assert (f"recording.npz: test 7: the tilt encoder reads {(planned + 180) % 360:.4g} deg, the plan's static test 7 "
+            f"is at {planned:.4g} deg; check that the recording belongs to this plan (test ids, positions, angle "
+            "units)") in err
+    columns["tilt_rad"][rows] += -np.pi + np.radians(0.2) + 2 * np.pi  # a whole turn and 0.2 deg off: the same place
+    np.savez(tmp_path / "recording.npz", **columns)
+    status, _, err = run_cli("calibrate", STANDARD_FLAT, tmp_path / "recording.npz", "--out", tmp_path / "out2")
+    assert status == 0, err

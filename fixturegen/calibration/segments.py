@@ -27,6 +27,8 @@ from .reference import ReferenceModel
 
 #: Encoder travel over whole turns may differ from the plan's by this much before it is an error.
 TURN_TOLERANCE_RAD = math.radians(0.5)
+#: A static test's encoder angles may differ from the plan's position by this much before it is an error.
+STATIC_POSITION_TOLERANCE_RAD = math.radians(1.0)
 
 
 @dataclass
@@ -209,6 +211,8 @@ def segments(plan: Plan, recording: Recording,
         else:
             tilt, index = plan.table_angles(test, (grid + (1 if recording.from_increments else 0)) * dt)
             tilt_rate, index_rate = plan.table_rates(test)
+        if test.type == "static" and recording.has_encoders:
+            _check_static_position(test, tilt, index, where)
         if test.type == "rate" and test.turns and recording.has_encoders:
             turning = tilt if test.axis == "tilt" else index
             travel = abs(turning[-1] - turning[0]) + abs(test.rate_rad_s) * dt
@@ -235,6 +239,25 @@ def segments(plan: Plan, recording: Recording,
             result[-1].w_ref = result[-1].w_ref - model.static(tilt, index)[1]
     return result
 
+
+
+def _check_static_position(test: TestSpec, tilt: np.ndarray, index: np.ndarray, where: Location) -> None:
+    """A static test's encoders must read the plan's position (to STATIC_POSITION_TOLERANCE_RAD, modulo whole
+    turns): a recording of another plan, or tests swapped, would otherwise be calibrated against the
+    encoders' angles under the wrong plan's names without a word."""
+    for axis, angles, planned in (("tilt", tilt, test.tilt), ("index", index, test.index)):
+        read = float(np.angle(np.mean(np.exp(1j * angles))))  # circular mean: 359.9 and 0.1 deg are one place
+        off = math.remainder(read - planned, 2 * math.pi)
+        if abs(off) > STATIC_POSITION_TOLERANCE_RAD:
+            raise FixtureError(where, f"the {axis} encoder reads {_place_deg(read)} deg, the plan's "
+                               f"static test {test.id} is at {_place_deg(planned)} deg",
+                               "check that the recording belongs to this plan (test ids, positions, angle units)")
+
+
+def _place_deg(angle: float) -> str:
+    """A table position in degrees from 0 to 360 as a message shows it (359.99999... is 0)."""
+    degrees = math.degrees(angle) % 360.0
+    return f"{0.0 if float(f'{degrees:.4g}') == 360.0 else degrees:.4g}"
 
 
 def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: Location):
