@@ -11,6 +11,7 @@ from fixturegen.cli.main import main
 from fixturegen.calibration.imu_model import AccelerometerModel, GyroModel, ImuModel
 from fixturegen.model.plan import load_plan
 from fixturegen.calibration.segments import reference_models
+from fixturegen.errors import FixtureError
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "handheld"
 FS = 102.4
@@ -190,6 +191,12 @@ def test_sections_by_ranges_or_a_test_id_column(tmp_path):
     assert a.tests == {3: 10, 4: 10}
     recording = np.load(tmp_path / "b.npz")
     np.testing.assert_allclose(recording["time_s"], np.arange(20) / FS)  # the row number at the rate
+    mistyped = tmp_path / "mistyped.yaml"
+    mistyped.write_text(base + "tests: {colum: Phase}\n")
+    with pytest.raises(FixtureError) as caught:
+        import_log(log, mistyped, tmp_path / "c.npz")
+    assert str(caught.value) == (f"{mistyped}:6:9: tests.colum: unknown key 'colum'; did you mean 'column'?; "
+                                 "valid keys here: column, file, ignore, ranges")
 
 
 def test_turns_with_encoders_take_their_angles_from_them(tmp_path):

@@ -84,6 +84,13 @@ def test_compare_accepts_the_corrected_eq8(run_cli):
     assert "equals the derived one exactly" in out and "is a proper rotation" in out
 
 
+def test_compare_with_a_matrix_file_of_bare_rows_says_what_to_write(run_cli, tmp_path):
+    (tmp_path / "m.yaml").write_text("- [1, 0, 0]\n- [0, 1, 0]\n- [0, 0, 1]\n")
+    status, _, err = run_cli("compare", FIXTURES / "stations" / "flat.yaml", "--matrix", tmp_path / "m.yaml")
+    assert status == 2 and err.strip() == (f"fixturegen: {tmp_path / 'm.yaml'}:1:1: the file is not a YAML mapping; "
+                                           "give 'matrix: C_B_X' and 'rows:' with 3 lists of 3 expressions")
+
+
 def test_metrics_first_order_and_sweep_plot(run_cli, tmp_path):
     plot = tmp_path / "fig6.png"
     status, out, _ = run_cli("metrics", FIXTURES / "stations" / "special45.yaml", "--sweep", "alpha2=-1deg:1deg",

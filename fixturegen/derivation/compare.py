@@ -20,8 +20,9 @@ from pathlib import Path
 import mpmath
 import sympy as sp
 
-from ..errors import FixtureError
-from ..model.documents import STATION_MATRICES, FIXTURE_MATRICES, _Node, _read_yaml
+from ..errors import FixtureError, Location
+from ..model.bounded_yaml import read_yaml
+from ..model.documents import STATION_MATRICES, FIXTURE_MATRICES, _Node
 from ..model.expr import parse_number
 from .verify import DIGITS, TOLERANCE, _Evaluator, _det, _orthogonality_error, compare_matrices, random_points, _ranges
 
@@ -36,7 +37,11 @@ class TypedMatrix:
 
 
 def load_typed_matrix(path: Path, symbols: dict, matrices: tuple[str, ...]) -> TypedMatrix:
-    root = _Node(_read_yaml(Path(path), None), Path(path))
+    data = read_yaml(Path(path))
+    if not isinstance(data, dict):
+        raise FixtureError(Location(Path(path), 1, 1), "the file is not a YAML mapping",
+                           "give 'matrix: C_B_X' and 'rows:' with 3 lists of 3 expressions")
+    root = _Node(data, Path(path))
     for key in root.data:
         if key not in _MATRIX_FILE_KEYS:
             raise FixtureError(root.key_location(key), f"unknown key {key!r}",

@@ -288,6 +288,14 @@ def _schema_error(error: jsonschema.ValidationError, root: _Node) -> FixtureErro
                             schema.get("description", f"give a {wanted[0]}"))
     if validator == "pattern":
         return FixtureError(where, f"{error.instance!r} is not a valid name", schema.get("description", ""))
+    if validator == "oneOf" and "invariants" not in keys and error.context:
+        # One of several forms (e.g. a column map's `tests:`): a mistyped key first (no form fits it), else
+        # the error of the form that came closest.
+        container, allowed = target or node, schema.get("properties")
+        unknown = [k for k in container.data if k not in allowed] if allowed and isinstance(container.data, dict) else []
+        if unknown:
+            return _unknown_key(container, unknown[0], list(allowed))
+        return _schema_error(jsonschema.exceptions.best_match(error.context), root)
     if validator == "oneOf":
         return FixtureError(where, "an invariant needs exactly one check",
                             "give 'matrix' with 'independent_of' or with 'equals', or give 'zero' (with 'at'), "
