@@ -75,7 +75,8 @@ def load_workspace(root: str | Path) -> Workspace:
     root = Path(root)
     config = root / FILENAME
     if not config.is_file():
-        raise FixtureError(Location(str(root)), f"no {FILENAME} in this folder",
+        problem = f"no {FILENAME} in this folder" if root.is_dir() else "no such folder"
+        raise FixtureError(Location(str(root)), problem,
                            "give the root folder of a workspace (`fixturegen init DIR` makes one)")
     if sys.version_info >= (3, 11):  # imported here: the CLI's parser reads this module's names at every start
         import tomllib

@@ -345,3 +345,20 @@ def test_calibrate_says_which_rows_and_tests_reading_left_out(tmp_path, capsys, 
     said = f"test {test_id}: 1 row(s) excluded (not finite: gyr_x): rows 7"
     assert f"fixturegen: {tmp_path / 'nan.csv'}: on reading, {said}" in err.splitlines()
     assert f"**Note:** on reading, {said}" in (tmp_path / "cal" / "report.md").read_text().splitlines()
+
+
+def test_small_command_line_slips_get_one_clear_line(tmp_path, capsys, small_plan_path, noise_free_truth):
+    status, _, err = run(capsys, "--workspace", tmp_path / "nowhere", "verify")
+    assert status == 2 and err.strip() == (f"fixturegen: {tmp_path / 'nowhere'}: no such folder; give the root folder "
+                                           "of a workspace (`fixturegen init DIR` makes one)")
+    assert run(capsys, "simulate", small_plan_path, "--truth", noise_free_truth(), "--out", tmp_path / "sim",
+               "--seed", "1")[0] == 0
+    status, _, err = run(capsys, "calibrate", small_plan_path, tmp_path / "sim" / "recording.npz", "--out",
+                         tmp_path / "cal", "--device-id", " ")
+    assert status == 2 and err.strip() == ("fixturegen: --device-id: the device id is empty; give the INS's serial "
+                                           "number (e.g. --device-id SN-0042), or leave the option out")
+    assert not (tmp_path / "cal").exists()
+    status, out, _ = run(capsys, "calibrate", small_plan_path, tmp_path / "sim" / "recording.npz", "--out",
+                         tmp_path / "cal")
+    assert status == 0 and out.splitlines()[-1] == (f"wrote {tmp_path / 'cal' / 'calibration.json'} and "
+                                                    f"{tmp_path / 'cal' / 'report.md'} with its residual plots (svg)")

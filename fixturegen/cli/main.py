@@ -139,6 +139,9 @@ def cmd_calibrate(args) -> int:
     from ..calibration.recording import missing_tests_note, read_recording
     from ..calibration.report import summary_text
 
+    if args.device_id is not None and not args.device_id.strip():
+        raise FixtureError(Location("--device-id"), "the device id is empty",
+                           "give the INS's serial number (e.g. --device-id SN-0042), or leave the option out")
     # The joint estimate needs the derivation (CasADi references); everything else runs from the compiled plan.
     plan = load_plan(args.plan) if args.estimate_deviations else load_plan_for_calibration(args.plan)
     recording = read_recording(args.recording, plan=plan, allow_missing_tests=args.allow_missing_tests)
@@ -160,7 +163,8 @@ def cmd_calibrate(args) -> int:
         print(f"fixturegen: --estimate-deviations: {name} is held at the station's value, not estimated: {why}",
               file=sys.stderr)
     print(summary_text(run.result))
-    print(f"wrote {calibration} and {report}")
+    plots = "" if args.plots == "none" else f" with its residual plots ({args.plots})"
+    print(f"wrote {calibration} and {report}{plots}")
     return EXIT_OK
 
 
