@@ -36,7 +36,7 @@ class Calibration:
 
 
 def load_calibration(path: str | Path) -> Calibration:
-    """Read and check a calibration.json against its schema (fixturegen/schema/calibration.json)."""
+    """Read and check a calibration.json against its schema (fixturegen/model/schema/calibration.json)."""
     import jsonschema
 
     from .report import calibration_schema

@@ -18,7 +18,7 @@ calibration.json, schema `fixturegen.calibration/1` (docs/calibration.md)::
      "created": "2026-12-16T05:24:00Z",    # UTC; SOURCE_DATE_EPOCH when set (reproducible outputs)
      "device_id": "SN-0042" | null}        # calibrate --device-id
 
-Its JSON Schema ships in the package (fixturegen/schema/calibration.json); every written file is
+Its JSON Schema ships in the package (fixturegen/model/schema/calibration.json); every written file is
 validated against it.
 
 Unestimated entries (the upper triangle of a 6-term lower K, ...) are 0 with sigma 0; a symmetric K's

@@ -3,7 +3,7 @@
 Three kinds of document (docs/fixture-format.md): a *turntable* (chain C_N^T over `tilt` and `A`),
 a *fixture* (chain T -> B over `index` and deviations, optional correction chain from B) and a
 *station* (turntable + fixture + site + table azimuth). Structure is checked against the JSON
-Schemas in `fixturegen/schema/`; meaning (units, symbols, names, references) is checked here.
+Schemas in `fixturegen/model/schema/`; meaning (units, symbols, names, references) is checked here.
 Every error names the file, line, column and field, and what would be valid.
 """
 
