@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import calibrator_driver as driver  # noqa: E402
-from timing import child_cpu_seconds  # noqa: E402
+from timing import child_cpu_seconds, cpu_median  # noqa: E402
 from fixturegen.calibration.estimator import TRIADS, CalibrationModel, calibrate, regressors  # noqa: E402
 from oracles import stacked_lstsq  # noqa: E402
 from fixturegen.codegen import render_station, write_station  # noqa: E402
@@ -92,16 +92,6 @@ if __name__ == "__main__":
     theta = solve(sys.argv[1], sys.argv[2])
     np.savez(sys.argv[3], **{triad: np.concatenate(values) for triad, values in theta.items()})
 """
-
-
-def median_time(function, repeat: int):
-    """Median CPU time of `function()` over `repeat` calls, and its last value."""
-    times, value = [], None
-    for _ in range(repeat):
-        start = time.process_time()
-        value = function()
-        times.append(time.process_time() - start)
-    return float(np.median(times)), value
 
 
 def child_cpu(command: list[str]) -> float:
@@ -226,27 +216,27 @@ def main() -> None:
             process_cpu["naive"].append(child_cpu(naive_command))
         t_cli_process, t_naive_process = (float(np.median(process_cpu[k])) for k in ("cli", "naive"))
         t_cli, cli_parts = cli_time(plan_path, npz, tmp / "cli_out", args.repeat)
-        t_fg, result = median_time(fixturegen_end_to_end, args.repeat)
-        t_py, python = median_time(lambda: generated.calibrate_npz(npz, **MODEL.to_dict()), args.repeat)
-        t_c_e2e, (status, theta_c, _, _) = median_time(c_end_to_end, args.repeat)
+        t_fg, result = cpu_median(fixturegen_end_to_end, args.repeat)
+        t_py, python = cpu_median(lambda: generated.calibrate_npz(npz, **MODEL.to_dict()), args.repeat)
+        t_c_e2e, (status, theta_c, _, _) = cpu_median(c_end_to_end, args.repeat)
         assert status == 0, status
-        t_naive, naive_rows = median_time(naive_end_to_end, args.repeat)
-        t_npz, _ = median_time(load_npz, args.repeat)
-        t_read_npz, rec = median_time(lambda: read_recording(npz, plan), args.repeat)
-        t_csv, rec_csv = median_time(lambda: read_recording(csv, plan), max(1, min(3, args.repeat)))
+        t_naive, naive_rows = cpu_median(naive_end_to_end, args.repeat)
+        t_npz, _ = cpu_median(load_npz, args.repeat)
+        t_read_npz, rec = cpu_median(lambda: read_recording(npz, plan), args.repeat)
+        t_csv, rec_csv = cpu_median(lambda: read_recording(csv, plan), max(1, min(3, args.repeat)))
         assert np.array_equal(rec_csv.acc, rec.acc) and np.array_equal(rec_csv.tilt, rec.tilt)
         in_memory = segments(plan, rec, reference_models(plan))
         stacked = stacked_lstsq(in_memory, MODEL)  # the accuracy cross-check only: not timed
-        t_calibrate_memory, _ = median_time(lambda: calibrate(in_memory, MODEL, progress=False, weighting=WEIGHTING),
+        t_calibrate_memory, _ = cpu_median(lambda: calibrate(in_memory, MODEL, progress=False, weighting=WEIGHTING),
                                             args.repeat)
-        t_per_test_memory, _ = median_time(lambda: calibrate(in_memory, MODEL, progress=False), args.repeat)
+        t_per_test_memory, _ = cpu_median(lambda: calibrate(in_memory, MODEL, progress=False), args.repeat)
 
         test_index = _test_index(rec.test_id, plan.test_ids)
         acc, gyr = np.ascontiguousarray(rec.acc), np.ascontiguousarray(rec.gyr)
         tilt, index = np.ascontiguousarray(rec.tilt), np.ascontiguousarray(rec.index)
-        t_c_acc, (status, theta_acc, _, _) = median_time(
+        t_c_acc, (status, theta_acc, _, _) = cpu_median(
             lambda: driver.run(library, test_index, acc, gyr, tilt, index, 0, rec.dt, bits), args.repeat)
-        t_c_cmd, (status_cmd, theta_cmd, _, _) = median_time(
+        t_c_cmd, (status_cmd, theta_cmd, _, _) = cpu_median(
             lambda: driver.run(library, test_index, acc, gyr, None, None, 0, rec.dt, bits), args.repeat)
         assert status == 0 and status_cmd == 0
 

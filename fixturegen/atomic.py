@@ -70,13 +70,14 @@ def write_files_as_one(texts: Mapping[Path, str]) -> None:
         raise
 
 
-def check_folder_name(folder: Path, option: str = "--out") -> None:
-    """An exit-2 error (not FileExistsError later) when `folder` or a parent of it is a file."""
+def check_folder_name(folder: Path, option: str = "--out", valid: str | None = None) -> None:
+    """An exit-2 error (not FileExistsError later) when `folder` or a parent of it is a file. `valid`: what
+    to give instead (default: a folder for `option`)."""
     folder = Path(folder)
     for part in (folder, *folder.parents):
         if part.exists() and not part.is_dir():
             raise FixtureError(Location(option), f"{part} is a file, not a folder",
-                               f"give a folder for {option} (it is created if missing)")
+                               valid or f"give a folder for {option} (it is created if missing)")
 
 
 def make_folder(folder: Path, option: str = "--out") -> None:

@@ -186,24 +186,19 @@ def init_workspace(target: str | Path, example: str = "all") -> list[Path]:
                            (".github/workflows/fixturegen.yml", "github-workflow.yml.j2")):
         files[name] = environment.get_template(template).render(**context)
 
-    def fill(folder: Path) -> None:
-        for relative, text in sorted(files.items()):
-            path = folder / relative
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
+    def write_into(folder: Path) -> None:
+        write_files_as_one({folder / relative: text for relative, text in files.items()})
         (folder / "ci" / "fixturegen-check.sh").chmod(0o755)
 
     if not target.exists():
-        replace_folder(target, fill, option="DIR")
-        return [target / relative for relative in sorted(files)]
-    if os.path.lexists(target / "README.md"):  # a repository's own README stays; the guide goes beside it
-        files[GUIDE_BESIDE_README] = files.pop("README.md")
-    in_the_way = sorted(relative for relative in files if os.path.lexists(target / relative))
-    if in_the_way:
-        shown = ", ".join(in_the_way[:5]) + (f", ... ({len(in_the_way)} files)" if len(in_the_way) > 5 else "")
-        raise FixtureError(Location(str(target)), f"already holds {shown}; fixturegen init does not overwrite",
-                           "move them away first, or give a new folder name")
-    written = [target / relative for relative in sorted(files)]
-    write_files_as_one({path: files[path.relative_to(target).as_posix()] for path in written})
-    (target / "ci" / "fixturegen-check.sh").chmod(0o755)
-    return written
+        replace_folder(target, write_into, option="DIR")
+    else:
+        if os.path.lexists(target / "README.md"):  # a repository's own README stays; the guide goes beside it
+            files[GUIDE_BESIDE_README] = files.pop("README.md")
+        in_the_way = sorted(relative for relative in files if os.path.lexists(target / relative))
+        if in_the_way:
+            shown = ", ".join(in_the_way[:5]) + (f", ... ({len(in_the_way)} files)" if len(in_the_way) > 5 else "")
+            raise FixtureError(Location(str(target)), f"already holds {shown}; fixturegen init does not overwrite",
+                               "move them away first, or give a new folder name")
+        write_into(target)
+    return [target / relative for relative in sorted(files)]

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 
+from ..atomic import check_folder_name
 from ..errors import FixtureError, Location
 from .imu_model import ImuModel
 from .recording import Recording, read_recording, write_recording
@@ -80,10 +81,7 @@ def apply_file(calibration_path: str | Path, recording_path: str | Path, out_pat
                            "name the output file .csv or .npz")
     if out_path.is_dir():
         raise FixtureError(Location("--out"), f"{out_path} is a folder", "give a file name ending in .csv or .npz")
-    for folder in out_path.parents:
-        if folder.exists() and not folder.is_dir():
-            raise FixtureError(Location("--out"), f"{folder} is a file, not a folder",
-                               "give the output file a path in folders (missing ones are created)")
+    check_folder_name(out_path.parent, valid="give the output file a path in folders (missing ones are created)")
     if out_path.exists() and Path(recording_path).exists() and out_path.samefile(recording_path):
         # The raw recording is what every later calibration needs: never replaced by its calibrated copy.
         raise FixtureError(Location("--out"), f"{out_path} is the input recording",

@@ -489,12 +489,6 @@ def _normal_equations(stack: _TriadStack, basis: np.ndarray, weights: np.ndarray
     return basis.T @ matrix @ basis, basis.T @ rhs
 
 
-def _residual_sum_of_squares(stats: TriadStatistics, theta: np.ndarray) -> np.ndarray:
-    """Per axis sum over samples of (e - Theta z)^2, from the sums alone."""
-    return (np.diag(stats.S_ee) - 2 * np.einsum("ij,ji->i", theta, stats.S_ze)
-            + np.einsum("ij,jk,ik->i", theta, stats.S_zz, theta))
-
-
 def _solve_triad(stack: _TriadStack, triad: str, model: CalibrationModel,
                  weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(values, covariance for unit-variance weights, Theta) of one triad's weighted least squares."""

@@ -61,15 +61,14 @@ def calibrate_plan(plan: Plan, recording: Recording, model: CalibrationModel | N
     the azimuth keeps its prior), which needs them observable. A coefficient the plan does not determine is
     refused (FixtureError naming it, exit 2 in the CLI) unless `force`. `weighting`: estimator.WEIGHTINGS."""
     from .observability import PlanFunctions, analyse, bins_from_segments
-    from .segments import reference_models, reference_turns, segments
+    from .segments import reference_models, turns_between, variant_segments
 
     model = model or CalibrationModel()
     kind, other = ("measured", "zero") if compensation else ("zero", "measured")
-    tests = segments(plan, recording, reference_models(plan, kind))
     # The other variant's references are a constant turn of these when only fixture deviations differ
     # (segments.constant_turn): turned inside the accumulation, not evaluated again.
-    turns = reference_turns(plan, kind, other, dict.fromkeys(t.mounting for t in tests))
-    other_tests = tests if turns is not None else segments(plan, recording, reference_models(plan, other))
+    tests, other_tests, turns = variant_segments(plan, recording, reference_models(plan, kind),
+                                                 reference_models(plan, other), turns_between(plan, kind, other))
     variants = [(compensation, tests, None), (not compensation, other_tests, turns)]
     runs = {}
     for compensated, tests, turned in variants:

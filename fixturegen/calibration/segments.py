@@ -111,24 +111,32 @@ def constant_turn(model: ReferenceModel, other: ReferenceModel, points: int = 64
 
 
 def turns_between(plan: Plan, kind: str, other: str) -> dict[str, np.ndarray | None]:
-    """mounting -> constant_turn from `kind`'s references ("measured" | "zero") to `other`'s, every mounting."""
+    """mounting -> constant_turn from `kind`'s references ("measured" | "zero") to `other`'s, every mounting.
+    A compiled plan brings them decided (compiled.compile_plan)."""
+    compiled = plan.__dict__.get("_compiled")
+    if compiled is not None:
+        return compiled.turns[(kind, other)]
     return model_turns(reference_models(plan, kind), reference_models(plan, other))
 
 
-def model_turns(first: Mapping[str, ReferenceModel], second: Mapping[str, ReferenceModel],
-                mountings=None) -> dict[str, np.ndarray | None]:
-    """mounting -> constant_turn from `first`'s references to `second`'s, for `mountings` (default: all
-    of `first`'s)."""
-    return {name: constant_turn(first[name], second[name]) for name in (first if mountings is None else mountings)}
+def model_turns(first: Mapping[str, ReferenceModel], second: Mapping[str, ReferenceModel]) -> dict[str, np.ndarray | None]:
+    """mounting -> constant_turn from `first`'s references to `second`'s, every mounting of `first`."""
+    return {name: constant_turn(first[name], second[name]) for name in first}
 
 
-def reference_turns(plan: Plan, kind: str, other: str, mountings) -> dict[str, np.ndarray] | None:
-    """mounting -> the constant turn from `kind`'s references to `other`'s, for every one of `mountings`;
-    None when one of them has none. A compiled plan brings them decided (compiled.compile_plan)."""
-    compiled = plan.__dict__.get("_compiled")
-    turns = compiled.turns[(kind, other)] if compiled is not None else turns_between(plan, kind, other)
-    found = {name: turns.get(name) for name in mountings}
-    return found if all(turn is not None for turn in found.values()) else None
+def variant_segments(plan: Plan, recording: Recording, references: Mapping[str, ReferenceModel],
+                     other: Mapping[str, ReferenceModel], turns: Mapping[str, np.ndarray | None]):
+    """The segments of a recording with two sets of references: (segments, other_segments, other_turns).
+
+    Where `turns` (model_turns / turns_between from `references` to `other`) has a turn for every mounting
+    the tests use, the other set is not evaluated again: `other_segments` are the same segments, and
+    `other_turns` (mounting -> 3x3) turns their references inside the accumulation (accumulate's `turn`,
+    calibrate's `reference_turns`). Otherwise the other set is evaluated and `other_turns` is None."""
+    tests = segments(plan, recording, references)
+    found = {t.mounting: turns.get(t.mounting) for t in tests}
+    if all(turn is not None for turn in found.values()):
+        return tests, tests, found
+    return tests, segments(plan, recording, other), None
 
 
 def _model_for(test: TestSpec, reference_model) -> ReferenceModel:
@@ -240,7 +248,6 @@ def segments(plan: Plan, recording: Recording,
     return result
 
 
-
 def _check_static_position(test: TestSpec, tilt: np.ndarray, index: np.ndarray, where: Location) -> None:
     """A static test's encoders must read the plan's position (to STATIC_POSITION_TOLERANCE_RAD, modulo whole
     turns): a recording of another plan, or tests swapped, would otherwise be calibrated against the
@@ -255,9 +262,8 @@ def _check_static_position(test: TestSpec, tilt: np.ndarray, index: np.ndarray, 
 
 
 def _place_deg(angle: float) -> str:
-    """A table position in degrees from 0 to 360 as a message shows it (359.99999... is 0)."""
-    degrees = math.degrees(angle) % 360.0
-    return f"{0.0 if float(f'{degrees:.4g}') == 360.0 else degrees:.4g}"
+    """A table position in degrees from 0 to 360 as a message shows it (359.999 is 0)."""
+    return f"{round(math.degrees(angle), 2) % 360.0:.4g}"
 
 
 def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: Location):
@@ -289,4 +295,4 @@ def _turn_states(test: TestSpec, recording: Recording, rows, dt: float, where: L
 
 
 __all__ = ["Segment", "segments", "reference_models", "constant_turn", "turns_between", "model_turns",
-           "reference_turns"]
+           "variant_segments"]

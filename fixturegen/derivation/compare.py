@@ -20,9 +20,8 @@ from pathlib import Path
 import mpmath
 import sympy as sp
 
-from ..errors import FixtureError, Location
-from ..model.bounded_yaml import read_yaml
-from ..model.documents import STATION_MATRICES, FIXTURE_MATRICES, _Node
+from ..errors import FixtureError
+from ..model.documents import STATION_MATRICES, FIXTURE_MATRICES, _Node, _read_yaml
 from ..model.expr import parse_number
 from .verify import DIGITS, TOLERANCE, _Evaluator, _det, _orthogonality_error, compare_matrices, random_points, _ranges
 
@@ -36,12 +35,12 @@ class TypedMatrix:
     path: Path
 
 
+#: What a --matrix file holds.
+MATRIX_FILE_FORM = "give 'matrix: C_B_X' and 'rows:' with 3 lists of 3 expressions"
+
+
 def load_typed_matrix(path: Path, symbols: dict, matrices: tuple[str, ...]) -> TypedMatrix:
-    data = read_yaml(Path(path))
-    if not isinstance(data, dict):
-        raise FixtureError(Location(Path(path), 1, 1), "the file is not a YAML mapping",
-                           "give 'matrix: C_B_X' and 'rows:' with 3 lists of 3 expressions")
-    root = _Node(data, Path(path))
+    root = _Node(_read_yaml(Path(path), None, valid=MATRIX_FILE_FORM), Path(path))
     for key in root.data:
         if key not in _MATRIX_FILE_KEYS:
             raise FixtureError(root.key_location(key), f"unknown key {key!r}",
@@ -49,7 +48,7 @@ def load_typed_matrix(path: Path, symbols: dict, matrices: tuple[str, ...]) -> T
     for key in ("matrix", "rows"):
         if key not in root.data:
             raise FixtureError(root.here(), f"missing key {key!r}",
-                               "give 'matrix: C_B_X' and 'rows:' with 3 lists of 3 expressions")
+                               MATRIX_FILE_FORM)
     name = root.data["matrix"]
     if name not in matrices:
         raise FixtureError(root.value_location("matrix"), f"unknown matrix {name!r}",

@@ -227,11 +227,13 @@ class _Node:
         return self.data.get(key, default)
 
 
-def _read_yaml(path: Path, referenced_from: Location | None, kinds: tuple[str, ...] = KINDS) -> CommentedMap:
+def _read_yaml(path: Path, referenced_from: Location | None, kinds: tuple[str, ...] = KINDS,
+               valid: str | None = None) -> CommentedMap:
+    """The file's YAML mapping; `valid`: what the file should start with (default: its kind and name)."""
     data = read_yaml(path, referenced_from)
     if not isinstance(data, CommentedMap):
         raise FixtureError(Location(path, 1, 1), "the file is not a YAML mapping",
-                           f"start with 'kind: {'|'.join(kinds)}' and 'name: ...'")
+                           valid or f"start with 'kind: {'|'.join(kinds)}' and 'name: ...'")
     return data
 
 

@@ -16,12 +16,12 @@ import numpy as np
 
 from .. import earth
 from ..navigation.alignment import FineAlignment, fine_alignment, misalignment_between
-from ..calibration.estimator import CalibrationModel, CalibrationResult, accumulate, calibrate, solve
+from ..calibration.estimator import CalibrationModel, CalibrationResult, accumulate, solve
 from ..calibration.imu_model import DEG_PER_HOUR, MICRO_G, ImuModel
 from ..navigation.strapdown import InitialState, NavigationResult, navigate
 from ..model.plan import Plan, TestSpec
 from ..calibration.reference import ReferenceModel
-from ..calibration.segments import model_turns, reference_models, segments
+from ..calibration.segments import model_turns, reference_models, segments, variant_segments
 from ..calibration.simulate import Truth, simulate, true_reference_models
 from ..units import ARCMIN
 from ..navigation.vibration import VibrationRecord, corrected_increments, imu_increments
@@ -106,11 +106,8 @@ class CalibrationPair:
 
 def calibrate_both(plan: Plan, recording, model: CalibrationModel = EVALUATION_MODEL) -> CalibrationPair:
     """Calibrate a recording with compensated and uncompensated references."""
-    results = {}
-    for deviations in ("measured", "zero"):
-        results[deviations] = calibrate(segments(plan, recording, reference_models(plan, deviations)), model,
-                                        progress=False)
-    return CalibrationPair(model, results["measured"], results["zero"])
+    return calibrate_models(plan, recording, {"": model}, reference_models(plan, "measured"),
+                            reference_models(plan, "zero"))[""]
 
 
 def calibrate_models(plan: Plan, recording, models: dict[str, CalibrationModel],
@@ -120,13 +117,10 @@ def calibrate_models(plan: Plan, recording, models: dict[str, CalibrationModel],
     statistics do not depend on the model, so each reference set is accumulated once; where the sets
     differ by a constant turn of the sensor frame (deviations of the fixture alone: segments.constant_turn),
     the second is the first turned inside the accumulation, not evaluated again."""
-    first = segments(plan, recording, compensated)
-    turns = model_turns(compensated, uncompensated, {s.mounting for s in first})
-    if all(turn is not None for turn in turns.values()):
-        second = [accumulate(s, turn=turns[s.mounting]) for s in first]
-    else:
-        second = [accumulate(s) for s in segments(plan, recording, uncompensated)]
-    statistics = [[accumulate(s) for s in first], second]
+    tests, other_tests, turns = variant_segments(plan, recording, compensated, uncompensated,
+                                                 model_turns(compensated, uncompensated))
+    statistics = [[accumulate(s) for s in tests],
+                  [accumulate(s, turn=(turns or {}).get(s.mounting)) for s in other_tests]]
     return {name: CalibrationPair(model, solve(statistics[0], model), solve(statistics[1], model))
             for name, model in models.items()}
 
